@@ -1,0 +1,212 @@
+//! The exact discrete-time solution of one damped mode over a step,
+//! `q̈ + 2ζωq̇ + ω²q = f(t)` with `f` linear over the step (eq 6 with the forcing of eq 42).
+//!
+//! Over a step h the state maps as
+//! `[q, q̇](h) = Φ·[q, q̇](0) + Γ₀·f(0) + Γ₁·f(h)`, with Φ the free damped evolution and Γ the
+//! integrals of the impulse response `G(t) = e^{−ζωt} sin(ω_d t)/ω_d` (eq 49) against the two
+//! hat functions of the linear forcing. No truncation error for such forcing, unconditionally
+//! stable, no numerical dispersion. Γ is evaluated from the particular solution when ωh ≥ 1 and
+//! by 12-point Gauss–Legendre quadrature of the (then smooth) impulse response when ωh < 1,
+//! where the closed form loses digits to cancellation.
+
+use crate::model::quadrature::gauss_legendre;
+use std::sync::OnceLock;
+
+/// Coefficients of one mode's step: `q' = a·q + b·q̇ + g0·f0 + g1·f1`,
+/// `q̇' = c·q + d·q̇ + h0·f0 + h1·f1`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepCoeffs {
+    /// ∂q'/∂q.
+    pub a: f64,
+    /// ∂q'/∂q̇.
+    pub b: f64,
+    /// ∂q̇'/∂q.
+    pub c: f64,
+    /// ∂q̇'/∂q̇.
+    pub d: f64,
+    /// ∂q'/∂f(0).
+    pub g0: f64,
+    /// ∂q'/∂f(h).
+    pub g1: f64,
+    /// ∂q̇'/∂f(0).
+    pub h0: f64,
+    /// ∂q̇'/∂f(h).
+    pub h1: f64,
+}
+
+fn gl12() -> &'static (Vec<f64>, Vec<f64>) {
+    static RULE: OnceLock<(Vec<f64>, Vec<f64>)> = OnceLock::new();
+    RULE.get_or_init(|| gauss_legendre(12))
+}
+
+impl StepCoeffs {
+    /// Coefficients for angular frequency `omega` [rad/s] (> 0), damping ratio `zeta`
+    /// (0 ≤ ζ < 1) and step `h` [s] (≥ 0).
+    pub fn new(omega: f64, zeta: f64, h: f64) -> Self {
+        let sigma = zeta * omega;
+        let wd = omega * (1.0 - zeta * zeta).sqrt();
+        let e = (-sigma * h).exp();
+        let (sn, cs) = (wd * h).sin_cos();
+        let a = e * (cs + sigma / wd * sn);
+        let b = e * sn / wd;
+        let c = -omega * omega * b;
+        let d = e * (cs - sigma / wd * sn);
+        let (g0, g1, h0, h1) = if omega * h >= 1.0 {
+            // Particular solution q_p = α + βτ of the linear forcing f0 + (f1 − f0)τ/h.
+            let w2 = omega * omega;
+            // α = f0/ω² − 2σ(f1 − f0)/(hω⁴), β = (f1 − f0)/(hω²)
+            let da_df0 = 1.0 / w2 + 2.0 * sigma / (h * w2 * w2);
+            let da_df1 = -2.0 * sigma / (h * w2 * w2);
+            let db_df0 = -1.0 / (h * w2);
+            let db_df1 = 1.0 / (h * w2);
+            // q(h) = a(q0 − α) + b(q̇0 − β) + α + βh ; q̇(h) = c(q0 − α) + d(q̇0 − β) + β
+            let (qa, qb) = (1.0 - a, h - b);
+            let (va, vb) = (-c, 1.0 - d);
+            (
+                qa * da_df0 + qb * db_df0,
+                qa * da_df1 + qb * db_df1,
+                va * da_df0 + vb * db_df0,
+                va * da_df1 + vb * db_df1,
+            )
+        } else {
+            // ∫₀ʰ G(h−τ)·(1 − τ/h) dτ etc., with G and Ġ smooth over the step.
+            let (nodes, weights) = gl12();
+            let (mut g0, mut g1, mut h0, mut h1) = (0.0, 0.0, 0.0, 0.0);
+            for (&x, &w) in nodes.iter().zip(weights) {
+                let tau = 0.5 * h * (x + 1.0);
+                let r = h - tau;
+                let er = (-sigma * r).exp();
+                let (sr, cr) = (wd * r).sin_cos();
+                let g = er * sr / wd;
+                let gd = er * (cr - sigma / wd * sr);
+                let (hat0, hat1) = (1.0 - tau / h, tau / h);
+                let ww = 0.5 * h * w;
+                g0 += ww * g * hat0;
+                g1 += ww * g * hat1;
+                h0 += ww * gd * hat0;
+                h1 += ww * gd * hat1;
+            }
+            (g0, g1, h0, h1)
+        };
+        Self {
+            a,
+            b,
+            c,
+            d,
+            g0,
+            g1,
+            h0,
+            h1,
+        }
+    }
+
+    /// Advances `(q, q̇)` by one step with forcing `f0` at its start and `f1` at its end.
+    #[inline(always)]
+    pub fn apply(&self, q: f64, qd: f64, f0: f64, f1: f64) -> (f64, f64) {
+        (
+            self.a * q + self.b * qd + self.g0 * f0 + self.g1 * f1,
+            self.c * q + self.d * qd + self.h0 * f0 + self.h1 * f1,
+        )
+    }
+
+    /// Advances `(q, q̇)` by one step without forcing.
+    #[inline(always)]
+    pub fn apply_free(&self, q: f64, qd: f64) -> (f64, f64) {
+        (self.a * q + self.b * qd, self.c * q + self.d * qd)
+    }
+}
+
+/// Closed-form response of one mode from `(q0, q̇0)` under constant forcing `f`, at time `t`
+/// (eq 7 with the static offset f/ω²; β from the exact damped relation). Used as the reference
+/// the propagator is tested against.
+pub fn damped_response(omega: f64, zeta: f64, q0: f64, qd0: f64, f: f64, t: f64) -> (f64, f64) {
+    let sigma = zeta * omega;
+    let wd = omega * (1.0 - zeta * zeta).sqrt();
+    let qs = f / (omega * omega);
+    let alpha = q0 - qs;
+    let beta = (qd0 + sigma * alpha) / wd;
+    let e = (-sigma * t).exp();
+    let (s, c) = (wd * t).sin_cos();
+    let q = qs + e * (alpha * c + beta * s);
+    let qd = e * ((-sigma * alpha + wd * beta) * c + (-sigma * beta - wd * alpha) * s);
+    (q, qd)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_closed_form_free_and_forced() {
+        for &(omega, zeta, h) in &[
+            (287.0, 0.1, 5e-5),
+            (3.0e5, 0.1, 5e-5),
+            (1.6e6, 0.15, 5e-5),
+            (50.0, 0.0, 1e-3),
+            (2.0e4, 0.5, 5e-5),
+        ] {
+            let c = StepCoeffs::new(omega, zeta, h);
+            let (mut q, mut v) = (1e-3, -0.4);
+            let f = 7.0;
+            let steps = 2000;
+            for _ in 0..steps {
+                (q, v) = c.apply(q, v, f, f);
+            }
+            let (qe, ve) = damped_response(omega, zeta, 1e-3, -0.4, f, steps as f64 * h);
+            let qscale = 1e-3f64.max(f / (omega * omega)).max(0.4 / omega);
+            assert!((q - qe).abs() < 1e-11 * qscale, "ω={omega}: q {q} vs {qe}");
+            assert!(
+                (v - ve).abs() < 1e-11 * qscale * omega,
+                "ω={omega}: q̇ {v} vs {ve}"
+            );
+        }
+    }
+
+    #[test]
+    fn linear_forcing_is_exact() {
+        // f = f0 + r·t has the particular solution q_p = (f0 + r t)/ω² − 2ζr/ω³.
+        let (omega, zeta, h) = (900.0, 0.12, 2e-4);
+        let (f0, r) = (3.0, 400.0);
+        let qp = |t: f64| (f0 + r * t) / (omega * omega) - 2.0 * zeta * r / (omega * omega * omega);
+        let vp = r / (omega * omega);
+        let c = StepCoeffs::new(omega, zeta, h);
+        let (mut q, mut v) = (qp(0.0), vp);
+        for n in 0..500 {
+            let t = n as f64 * h;
+            (q, v) = c.apply(q, v, f0 + r * t, f0 + r * (t + h));
+        }
+        let t = 500.0 * h;
+        assert!((q / qp(t) - 1.0).abs() < 1e-12, "{q} vs {}", qp(t));
+        assert!((v / vp - 1.0).abs() < 1e-10, "{v} vs {vp}");
+    }
+
+    #[test]
+    fn both_forms_agree_at_the_switch() {
+        let (zeta, h) = (0.1, 1e-4);
+        let below = StepCoeffs::new((1.0 - 1e-13) / h, zeta, h);
+        let above = StepCoeffs::new(1.0 / h, zeta, h);
+        for (x, y) in [
+            (below.g0, above.g0),
+            (below.g1, above.g1),
+            (below.h0, above.h0),
+            (below.h1, above.h1),
+        ] {
+            assert!((x / y - 1.0).abs() < 1e-11, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn energy_decays_without_forcing() {
+        let (omega, zeta) = (5000.0, 0.05);
+        let c = StepCoeffs::new(omega, zeta, 5e-5);
+        let (mut q, mut v) = (0.0, 1.0);
+        let mut last = 0.5 * v * v;
+        for _ in 0..10_000 {
+            (q, v) = c.apply_free(q, v);
+            let energy = 0.5 * (v * v + omega * omega * q * q);
+            assert!(energy <= last * (1.0 + 1e-12));
+            last = energy;
+        }
+        assert!(last < 1e-10);
+    }
+}

@@ -1,0 +1,7 @@
+//! The paper's physics: pure, deterministic, no I/O and no allocation per step.
+
+pub mod bessel;
+pub mod dynamics;
+pub mod modes;
+pub mod quadrature;
+pub mod whisker;
