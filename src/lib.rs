@@ -3,9 +3,11 @@
 //! tactile exploration", Front. Behav. Neurosci. 6:74.
 //!
 //! - [`model`]: the paper's physics (pure, deterministic, allocation-free per step).
+//! - [`config`]: scenario files (TOML).
 
 // Index loops mirror the equations (matrices, recurrences over orders and modes).
 #![allow(clippy::needless_range_loop)]
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod model;

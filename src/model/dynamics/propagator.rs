@@ -5,12 +5,13 @@
 //! `[q, q̇](h) = Φ·[q, q̇](0) + Γ₀·f(0) + Γ₁·f(h)`, with Φ the free damped evolution and Γ the
 //! integrals of the impulse response `G(t) = e^{−ζωt} sin(ω_d t)/ω_d` (eq 49) against the two
 //! hat functions of the linear forcing. No truncation error for such forcing, unconditionally
-//! stable, no numerical dispersion. Γ is evaluated from the particular solution when ωh ≥ 1 and
-//! by 12-point Gauss–Legendre quadrature of the (then smooth) impulse response when ωh < 1,
-//! where the closed form loses digits to cancellation.
-
-use crate::model::quadrature::gauss_legendre;
-use std::sync::OnceLock;
+//! stable, no numerical dispersion. Γ is evaluated from the particular solution when ωh ≥ ½
+//! (where its cancellation costs nothing noticeable) and below from the Taylor series of the
+//! impulse response, `G = Σ c_n t^n` with `c₀ = 0, c₁ = 1,
+//! (n+2)(n+1)c_{n+2} = −2ζω(n+1)c_{n+1} − ω²c_n`, integrated term by term against the hats.
+//!
+//! Amplitudes that decay below [`FLUSH_BELOW`] are set to zero: a whisker resting in air would
+//! otherwise decay into subnormal numbers within ~20 s, where arithmetic is ~50× slower.
 
 /// Coefficients of one mode's step: `q' = a·q + b·q̇ + g0·f0 + g1·f1`,
 /// `q̇' = c·q + d·q̇ + h0·f0 + h1·f1`.
@@ -34,9 +35,20 @@ pub struct StepCoeffs {
     pub h1: f64,
 }
 
-fn gl12() -> &'static (Vec<f64>, Vec<f64>) {
-    static RULE: OnceLock<(Vec<f64>, Vec<f64>)> = OnceLock::new();
-    RULE.get_or_init(|| gauss_legendre(12))
+/// Modal amplitudes (reduced lengths, i.e. fractions of L) and velocities below this magnitude
+/// are flushed to zero: 1e-150·L is physically nothing and far above the subnormal range.
+pub const FLUSH_BELOW: f64 = 1e-150;
+
+/// Below this ωh the Γ coefficients come from the Taylor series.
+const SERIES_BELOW: f64 = 0.5;
+
+#[inline(always)]
+fn flush(x: f64) -> f64 {
+    if x.abs() < FLUSH_BELOW {
+        0.0
+    } else {
+        x
+    }
 }
 
 impl StepCoeffs {
@@ -51,7 +63,7 @@ impl StepCoeffs {
         let b = e * sn / wd;
         let c = -omega * omega * b;
         let d = e * (cs - sigma / wd * sn);
-        let (g0, g1, h0, h1) = if omega * h >= 1.0 {
+        let (g0, g1, h0, h1) = if omega * h >= SERIES_BELOW {
             // Particular solution q_p = α + βτ of the linear forcing f0 + (f1 − f0)τ/h.
             let w2 = omega * omega;
             // α = f0/ω² − 2σ(f1 − f0)/(hω⁴), β = (f1 − f0)/(hω²)
@@ -69,22 +81,27 @@ impl StepCoeffs {
                 va * da_df1 + vb * db_df1,
             )
         } else {
-            // ∫₀ʰ G(h−τ)·(1 − τ/h) dτ etc., with G and Ġ smooth over the step.
-            let (nodes, weights) = gl12();
+            // With r = h − τ: g0 = ∫₀ʰ G(r)·r/h dr, g1 = ∫₀ʰ G(r)(1 − r/h) dr, and h0, h1 the
+            // same with Ġ. Term n of G (c_n rⁿ) contributes c_n hⁿ⁺¹/(n+2), c_n hⁿ⁺¹/((n+1)(n+2)),
+            // n c_n hⁿ/(n+1) and c_n hⁿ/(n+1).
+            let w2 = omega * omega;
+            // d_n = c_n·hⁿ; start at n = 1 with d₀ = 0, d₁ = h.
+            let (mut c_prev, mut c) = (0.0f64, h);
             let (mut g0, mut g1, mut h0, mut h1) = (0.0, 0.0, 0.0, 0.0);
-            for (&x, &w) in nodes.iter().zip(weights) {
-                let tau = 0.5 * h * (x + 1.0);
-                let r = h - tau;
-                let er = (-sigma * r).exp();
-                let (sr, cr) = (wd * r).sin_cos();
-                let g = er * sr / wd;
-                let gd = er * (cr - sigma / wd * sr);
-                let (hat0, hat1) = (1.0 - tau / h, tau / h);
-                let ww = 0.5 * h * w;
-                g0 += ww * g * hat0;
-                g1 += ww * g * hat1;
-                h0 += ww * gd * hat0;
-                h1 += ww * gd * hat1;
+            let mut n = 1.0f64;
+            loop {
+                g0 += c * h / (n + 2.0);
+                g1 += c * h / ((n + 1.0) * (n + 2.0));
+                h0 += n * c / (n + 1.0);
+                h1 += c / (n + 1.0);
+                // (n+1)n·d_{n+1} = −2σ n h·d_n − ω²h²·d_{n−1}
+                let next = -(2.0 * sigma * n * c * h + w2 * c_prev * h * h) / ((n + 1.0) * n);
+                c_prev = c;
+                c = next;
+                n += 1.0;
+                if (c.abs() < 1e-18 * h1.abs() && c_prev.abs() < 1e-18 * h1.abs()) || n > 60.0 {
+                    break;
+                }
             }
             (g0, g1, h0, h1)
         };
@@ -104,15 +121,18 @@ impl StepCoeffs {
     #[inline(always)]
     pub fn apply(&self, q: f64, qd: f64, f0: f64, f1: f64) -> (f64, f64) {
         (
-            self.a * q + self.b * qd + self.g0 * f0 + self.g1 * f1,
-            self.c * q + self.d * qd + self.h0 * f0 + self.h1 * f1,
+            flush(self.a * q + self.b * qd + self.g0 * f0 + self.g1 * f1),
+            flush(self.c * q + self.d * qd + self.h0 * f0 + self.h1 * f1),
         )
     }
 
     /// Advances `(q, q̇)` by one step without forcing.
     #[inline(always)]
     pub fn apply_free(&self, q: f64, qd: f64) -> (f64, f64) {
-        (self.a * q + self.b * qd, self.c * q + self.d * qd)
+        (
+            flush(self.a * q + self.b * qd),
+            flush(self.c * q + self.d * qd),
+        )
     }
 }
 
@@ -183,15 +203,15 @@ mod tests {
     #[test]
     fn both_forms_agree_at_the_switch() {
         let (zeta, h) = (0.1, 1e-4);
-        let below = StepCoeffs::new((1.0 - 1e-13) / h, zeta, h);
-        let above = StepCoeffs::new(1.0 / h, zeta, h);
+        let below = StepCoeffs::new(SERIES_BELOW * (1.0 - 1e-13) / h, zeta, h);
+        let above = StepCoeffs::new(SERIES_BELOW / h, zeta, h);
         for (x, y) in [
             (below.g0, above.g0),
             (below.g1, above.g1),
             (below.h0, above.h0),
             (below.h1, above.h1),
         ] {
-            assert!((x / y - 1.0).abs() < 1e-11, "{x} vs {y}");
+            assert!((x / y - 1.0).abs() < 2e-13, "{x} vs {y}");
         }
     }
 
@@ -208,5 +228,17 @@ mod tests {
             last = energy;
         }
         assert!(last < 1e-10);
+    }
+
+    #[test]
+    fn decayed_amplitudes_become_exact_zeros() {
+        let c = StepCoeffs::new(5000.0, 0.1, 1e-3);
+        let (mut q, mut v) = (1.0, 0.0);
+        for _ in 0..100_000 {
+            (q, v) = c.apply_free(q, v);
+            assert!(q == 0.0 || q.abs() >= FLUSH_BELOW, "subnormal {q}");
+            assert!(v == 0.0 || v.abs() >= FLUSH_BELOW);
+        }
+        assert_eq!((q, v), (0.0, 0.0));
     }
 }

@@ -96,9 +96,9 @@ impl ModeTable {
     /// Default node spacing in the logit of ε.
     pub const DEFAULT_SPACING: f64 = 0.02;
 
-    /// Measured worst relative interpolation error of κ and of the tabulated boundary values
-    /// (relative to the largest value of the same kind in the mode) at the default spacing,
-    /// 64 modes, ε ∈ [0.005, 0.95]; asserted by the tests.
+    /// Bound on the relative interpolation error of κ and of each tabulated boundary value at
+    /// the default spacing, for all 64 modes and ε ∈ [0.01, 0.9], checked against exact modes at
+    /// cell midpoints by the tests (measured worst: 7e-11, clamped).
     pub const NOMINAL_ACCURACY: f64 = 1e-9;
 
     /// Tabulates the first `n_modes` modes of `condition` over ε ∈ [lo, hi] with nodes every
