@@ -28,7 +28,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use exact::{ExactMode, ExactModes};
+pub use exact::{ExactMode, ExactModes, SampledShape};
 pub use table::{ModeBasis, ModeTable};
 
 /// Largest number of modes per whisker.

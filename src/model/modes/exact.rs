@@ -377,6 +377,28 @@ impl ExactMode {
         (ShapeTuple::from_array(t), ShapeTuple::from_array(dt))
     }
 
+    /// The shape sampled on `points ≥ 2` nodes from ε to 1, uniform in x = √s (where the
+    /// oscillation is uniform): s, V, V', V'' and (s⁴V'')' at each node.
+    pub fn sample(&self, points: usize) -> SampledShape {
+        let points = points.max(2);
+        let (a, mut out) = (self.eps.sqrt(), SampledShape::default());
+        for k in 0..points {
+            let x = a + (1.0 - a) * k as f64 / (points - 1) as f64;
+            let s = if k + 1 == points {
+                1.0
+            } else {
+                (x * x).max(self.eps)
+            };
+            let t = self.tuple(s);
+            out.s.push(s);
+            out.v.push(t.v);
+            out.dv.push(t.dv);
+            out.d2v.push(t.d2v(s));
+            out.shear.push(t.w);
+        }
+        out
+    }
+
     /// `V(s)`.
     pub fn value(&self, s: f64) -> f64 {
         self.tuple(s).v
@@ -414,6 +436,21 @@ impl ExactMode {
     pub fn coefficients(&self) -> [f64; 4] {
         self.coeffs
     }
+}
+
+/// A mode shape on a grid (see [`ExactMode::sample`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SampledShape {
+    /// Nodes s, ascending from ε to 1.
+    pub s: Vec<f64>,
+    /// V(s).
+    pub v: Vec<f64>,
+    /// V'(s).
+    pub dv: Vec<f64>,
+    /// V''(s); `d2v.last()` is the exact base curvature V''(1).
+    pub d2v: Vec<f64>,
+    /// (s⁴V'')'(s), the reduced shear force.
+    pub shear: Vec<f64>,
 }
 
 /// The first `n` exact modes for one condition and ε.
@@ -520,6 +557,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn sampled_shape_spans_the_domain() {
+        let m = ExactModes::solve(TipCondition::Pinned, 0.2, 3).unwrap();
+        let g = m.modes[2].sample(200);
+        assert_eq!((g.s[0], *g.s.last().unwrap()), (0.2, 1.0));
+        assert!(
+            g.v[0].abs() < 1e-12
+                && g.d2v[0].abs() < 1e-9 * g.d2v.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+        );
+        assert_eq!(*g.d2v.last().unwrap(), m.modes[2].base_curvature());
+        // Trapezoidal V' integrates back to V.
+        let mut v = g.v[0];
+        for k in 1..g.s.len() {
+            v += 0.5 * (g.dv[k] + g.dv[k - 1]) * (g.s[k] - g.s[k - 1]);
+        }
+        assert!(v.abs() < 1e-3);
     }
 
     #[test]
