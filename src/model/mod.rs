@@ -1,7 +1,9 @@
 //! The paper's physics: pure, deterministic, no I/O and no allocation per step.
 
 pub mod bessel;
+pub mod drive;
 pub mod dynamics;
 pub mod modes;
 pub mod quadrature;
+pub mod statics;
 pub mod whisker;

@@ -1,0 +1,373 @@
+//! Integration of the equilibrium ODE from the clamped base to the contact, with the
+//! sensitivities Newton needs.
+//!
+//! Arc length σ = 1 − s from the base (reduced units). State `y = (x, y, ψ, m)`: position,
+//! tangent angle (toward the tip) and reduced moment `m = s⁴(ψ' − c_int)`:
+//!
+//! ```text
+//! x' = cos ψ,  y' = sin ψ,  ψ' = c_int(σ) + m/s⁴,  m' = F_x sin ψ − F_y cos ψ
+//! ```
+//!
+//! (moment balance of the tip side, eqs 25–28 in Cartesian form; `F` the reduced contact force
+//! 4F/(πα⁴EL²) of eq 1, in the world frame). The intrinsic curvature of the rest parabola
+//! y = A·x² is carried by its own tangent angle φ, `φ' = 2A cos³φ`, `c_int = φ'`.
+//! Initial values: base position, base angle, and the unknown base moment m₀.
+//! Sensitivities S = ∂y/∂(m₀, F_x, F_y) obey `S' = (∂f/∂y)S + ∂f/∂p`.
+//!
+//! Two integrators: [`integrate_fixed`], classical RK4 on a grid geometric in s (steps
+//! proportional to the local length scale s, which sets the stiffness s⁴) — smooth in the
+//! unknowns, used at run time — and [`integrate_adaptive`], Dormand–Prince 5(4) with tight error
+//! control, the reference the run-time solver is measured against.
+
+/// Number of state components.
+pub const DIM: usize = 4;
+
+/// End state and sensitivities of one integration.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EndState {
+    /// (x, y, ψ, m) at the end.
+    pub y: [f64; DIM],
+    /// ∂y/∂(m₀, F_x, F_y) at the end, row-major [component][parameter].
+    pub sens: [[f64; 3]; DIM],
+    /// dy/dσ at the end (the ODE's right-hand side).
+    pub slope: [f64; DIM],
+    /// Rest tangent angle φ at the end (relative to the base tangent).
+    pub rest_angle: f64,
+    /// Largest |ψ − ψ_rest| along the integration [rad].
+    pub max_deflection: f64,
+}
+
+/// Inputs of one integration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shot {
+    /// Base position (reduced).
+    pub base: [f64; 2],
+    /// Base tangent angle [rad].
+    pub angle: f64,
+    /// Reduced intrinsic curvature coefficient A·L.
+    pub curvature: f64,
+    /// Base moment m₀.
+    pub m0: f64,
+    /// Contact force (reduced, world frame).
+    pub force: [f64; 2],
+    /// End of the integration σ_c.
+    pub sigma_end: f64,
+}
+
+/// Full state with sensitivities and the rest angle: 4 + 12 + 1.
+type Full = [f64; 17];
+
+#[inline(always)]
+fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
+    let s = 1.0 - sigma;
+    let inv_s4 = 1.0 / (s * s * s * s);
+    let (sp, cp) = z[2].sin_cos();
+    let (fx, fy) = (shot.force[0], shot.force[1]);
+    let phi = z[16];
+    let cphi = phi.cos();
+    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+    let mut d = [0.0; 17];
+    d[0] = cp;
+    d[1] = sp;
+    d[2] = c_int + z[3] * inv_s4;
+    d[3] = fx * sp - fy * cp;
+    // Sensitivities: rows 4..16 are S[component][param] at 4 + 3·component + param.
+    let dm_dpsi = fx * cp + fy * sp;
+    for p in 0..3 {
+        let spsi = z[4 + 3 * 2 + p];
+        let sm = z[4 + 3 * 3 + p];
+        d[4 + p] = -sp * spsi;
+        d[4 + 3 + p] = cp * spsi;
+        d[4 + 6 + p] = sm * inv_s4;
+        d[4 + 9 + p] = dm_dpsi * spsi;
+    }
+    d[4 + 9 + 1] += sp; // ∂m'/∂F_x
+    d[4 + 9 + 2] -= cp; // ∂m'/∂F_y
+    d[16] = c_int;
+    d
+}
+
+fn initial(shot: &Shot) -> Full {
+    let mut z = [0.0; 17];
+    z[0] = shot.base[0];
+    z[1] = shot.base[1];
+    z[2] = shot.angle;
+    z[3] = shot.m0;
+    z[4 + 9] = 1.0; // ∂m/∂m₀ = 1 at the base
+    z
+}
+
+#[inline(always)]
+fn axpy(z: &Full, h: f64, k: &Full) -> Full {
+    let mut out = *z;
+    for i in 0..17 {
+        out[i] += h * k[i];
+    }
+    out
+}
+
+fn finish(z: &Full, sigma: f64, shot: &Shot, max_deflection: f64) -> EndState {
+    let d = rhs(sigma, z, shot);
+    let mut sens = [[0.0; 3]; DIM];
+    for (c, row) in sens.iter_mut().enumerate() {
+        for (p, v) in row.iter_mut().enumerate() {
+            *v = z[4 + 3 * c + p];
+        }
+    }
+    EndState {
+        y: [z[0], z[1], z[2], z[3]],
+        sens,
+        slope: [d[0], d[1], d[2], d[3]],
+        rest_angle: z[16],
+        max_deflection,
+    }
+}
+
+/// Grid node k of n on [0, σ_end], geometric in s = 1 − σ.
+#[inline]
+pub fn grid_node(k: usize, n: usize, sigma_end: f64) -> f64 {
+    let s_end = 1.0 - sigma_end;
+    if k == n {
+        return sigma_end;
+    }
+    1.0 - s_end.powf(k as f64 / n as f64)
+}
+
+/// RK4 with `steps` steps geometric in s. Calls `node(σ, y)` at every grid node (for profiles).
+pub fn integrate_fixed(
+    shot: &Shot,
+    steps: usize,
+    mut node: impl FnMut(f64, &[f64; DIM], f64),
+) -> EndState {
+    let mut z = initial(shot);
+    let s_end = 1.0 - shot.sigma_end;
+    // Ratio between consecutive s nodes.
+    let ratio = s_end.powf(1.0 / steps as f64);
+    let mut s = 1.0;
+    let mut max_def: f64 = 0.0;
+    node(0.0, &[z[0], z[1], z[2], z[3]], z[16]);
+    for k in 0..steps {
+        let s_next = if k + 1 == steps { s_end } else { s * ratio };
+        let (sig, h) = (1.0 - s, s - s_next);
+        let k1 = rhs(sig, &z, shot);
+        let k2 = rhs(sig + 0.5 * h, &axpy(&z, 0.5 * h, &k1), shot);
+        let k3 = rhs(sig + 0.5 * h, &axpy(&z, 0.5 * h, &k2), shot);
+        let k4 = rhs(sig + h, &axpy(&z, h, &k3), shot);
+        for i in 0..17 {
+            z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        s = s_next;
+        max_def = max_def.max((z[2] - shot.angle - z[16]).abs());
+        node(1.0 - s, &[z[0], z[1], z[2], z[3]], z[16]);
+    }
+    finish(&z, shot.sigma_end, shot, max_def)
+}
+
+/// Dormand–Prince 5(4) with relative and absolute tolerance `tol` on every component, the
+/// reference integrator.
+pub fn integrate_adaptive(shot: &Shot, tol: f64) -> EndState {
+    const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+    const A: [[f64; 6]; 7] = [
+        [0.0; 6],
+        [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+        [
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+            0.0,
+            0.0,
+        ],
+        [
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+            0.0,
+        ],
+        [
+            35.0 / 384.0,
+            0.0,
+            500.0 / 1113.0,
+            125.0 / 192.0,
+            -2187.0 / 6784.0,
+            11.0 / 84.0,
+        ],
+    ];
+    const B5: [f64; 7] = [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+        0.0,
+    ];
+    const B4: [f64; 7] = [
+        5179.0 / 57600.0,
+        0.0,
+        7571.0 / 16695.0,
+        393.0 / 640.0,
+        -92097.0 / 339200.0,
+        187.0 / 2100.0,
+        1.0 / 40.0,
+    ];
+    let mut z = initial(shot);
+    let end = shot.sigma_end;
+    let mut sig = 0.0;
+    let mut h = 1e-3 * (1.0 - end).max(1e-3);
+    let mut max_def: f64 = 0.0;
+    let mut guard = 0;
+    while sig < end && guard < 2_000_000 {
+        guard += 1;
+        if sig + h > end {
+            h = end - sig;
+        }
+        let mut k = [[0.0; 17]; 7];
+        for st in 0..7 {
+            let mut zi = z;
+            for (j, kj) in k.iter().enumerate().take(st) {
+                let a = A[st][j];
+                if a != 0.0 {
+                    for i in 0..17 {
+                        zi[i] += h * a * kj[i];
+                    }
+                }
+            }
+            k[st] = rhs(sig + C[st] * h, &zi, shot);
+        }
+        let mut z5 = z;
+        let mut err: f64 = 0.0;
+        for i in 0..17 {
+            let (mut d5, mut d4) = (0.0, 0.0);
+            for st in 0..7 {
+                d5 += B5[st] * k[st][i];
+                d4 += B4[st] * k[st][i];
+            }
+            z5[i] += h * d5;
+            let scale = tol * (1.0 + z[i].abs().max(z5[i].abs()));
+            err = err.max((h * (d5 - d4)).abs() / scale);
+        }
+        if err <= 1.0 {
+            sig += h;
+            z = z5;
+            max_def = max_def.max((z[2] - shot.angle - z[16]).abs());
+        }
+        let factor = if err == 0.0 {
+            5.0
+        } else {
+            (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+        };
+        // Never step further than a quarter of the local length scale s.
+        h = (h * factor).min(0.25 * (1.0 - sig)).max(1e-14);
+    }
+    finish(&z, end, shot, max_def)
+}
+
+/// Rest tangent angle φ(σ) of the parabola y = A·x² (reduced A) at arc length σ from the base,
+/// from the closed-form arc length `σ(x) = [2Ax√(1+4A²x²) + asinh(2Ax)]/(4A)` inverted by
+/// Newton; with its position `(x, A·x²)` in the whisker's own frame. Independent of the ODE
+/// form used by the integrators (the collocation solver and the tests use it).
+pub fn rest_parabola(a: f64, sigma: f64) -> (f64, [f64; 2]) {
+    if a == 0.0 {
+        return (0.0, [sigma, 0.0]);
+    }
+    let arc = |x: f64| {
+        let u = 2.0 * a * x;
+        (u * (1.0 + u * u).sqrt() + u.asinh()) / (4.0 * a)
+    };
+    let mut x = sigma;
+    for _ in 0..60 {
+        let u = 2.0 * a * x;
+        let dx = (arc(x) - sigma) / (1.0 + u * u).sqrt();
+        x -= dx;
+        if dx.abs() < 1e-16 * (1.0 + x.abs()) {
+            break;
+        }
+    }
+    ((2.0 * a * x).atan(), [x, a * x * x])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shot() -> Shot {
+        Shot {
+            base: [0.1, -0.2],
+            angle: 0.4,
+            curvature: 0.3,
+            m0: -0.02,
+            force: [0.01, -0.03],
+            sigma_end: 0.88,
+        }
+    }
+
+    #[test]
+    fn fixed_grid_converges_to_the_adaptive_reference() {
+        let r = integrate_adaptive(&shot(), 1e-13);
+        let mut last = f64::INFINITY;
+        for steps in [16, 32, 64, 128] {
+            let f = integrate_fixed(&shot(), steps, |_, _, _| {});
+            let e = (0..4).map(|i| (f.y[i] - r.y[i]).abs()).fold(0.0, f64::max);
+            assert!(e < last / 8.0 || e < 1e-12, "steps {steps}: {e}");
+            last = e;
+        }
+        // Fourth order: 4.5e-5, 2.7e-6, 1.6e-7, 1.0e-8 at 16…128 steps.
+        assert!(last < 2e-8);
+    }
+
+    #[test]
+    fn sensitivities_match_finite_differences() {
+        let base = integrate_adaptive(&shot(), 1e-13);
+        for p in 0..3 {
+            let h = 1e-7;
+            let (mut a, mut b) = (shot(), shot());
+            match p {
+                0 => {
+                    a.m0 += h;
+                    b.m0 -= h;
+                }
+                1 => {
+                    a.force[0] += h;
+                    b.force[0] -= h;
+                }
+                _ => {
+                    a.force[1] += h;
+                    b.force[1] -= h;
+                }
+            }
+            let (ya, yb) = (integrate_adaptive(&a, 1e-13), integrate_adaptive(&b, 1e-13));
+            for c in 0..4 {
+                let fd = (ya.y[c] - yb.y[c]) / (2.0 * h);
+                assert!(
+                    (fd - base.sens[c][p]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "S[{c}][{p}] {} vs {fd}",
+                    base.sens[c][p]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn rest_shape_is_the_parabola() {
+        // Unloaded (m₀ = 0, F = 0): the whisker follows y = A x² in its own frame.
+        let a = 0.35;
+        let s = Shot {
+            base: [0.0, 0.0],
+            angle: 0.0,
+            curvature: a,
+            m0: 0.0,
+            force: [0.0, 0.0],
+            sigma_end: 0.9,
+        };
+        let e = integrate_adaptive(&s, 1e-13);
+        let (phi, p) = rest_parabola(a, 0.9);
+        assert!((e.y[0] - p[0]).abs() < 1e-11 && (e.y[1] - p[1]).abs() < 1e-11);
+        assert!((e.y[2] - phi).abs() < 1e-11 && (e.rest_angle - phi).abs() < 1e-11);
+        assert!(e.max_deflection < 1e-12);
+    }
+}
