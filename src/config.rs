@@ -96,6 +96,11 @@ pub struct SimulationConfig {
     pub clock: ClockKind,
     /// Simulated duration [s]; absent = until stopped.
     pub duration_s: Option<f64>,
+    /// Physics steps between two quasi-static solves while in contact (interpolated between).
+    pub statics_interval_ticks: u32,
+    /// Drift of the contact position ε (in units of the cone length) after which the modes are
+    /// re-projected on the basis at the new ε.
+    pub drift_tolerance: f64,
 }
 
 impl Default for SimulationConfig {
@@ -106,6 +111,8 @@ impl Default for SimulationConfig {
             modes: 8,
             clock: ClockKind::Realtime,
             duration_s: None,
+            statics_interval_ticks: 20,
+            drift_tolerance: 0.002,
         }
     }
 }

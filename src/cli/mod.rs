@@ -1,6 +1,8 @@
 //! The command-line interface: argument definitions and one module per subcommand.
 
 pub mod modes;
+pub mod plot;
+pub mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -59,11 +61,14 @@ pub struct Cli {
 pub enum Command {
     /// Eigenmodes of a whisker for one tip condition: eigenvalues κ_i, ω_i = κ_i/k, f_i.
     Modes(modes::ModesArgs),
+    /// Run a scenario offline, as fast as possible, into a CSV file (and a plot).
+    Simulate(simulate::SimulateArgs),
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Modes(args) => modes::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
     }
 }

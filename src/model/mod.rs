@@ -1,9 +1,11 @@
 //! The paper's physics: pure, deterministic, no I/O and no allocation per step.
 
 pub mod bessel;
+pub mod contact;
 pub mod drive;
 pub mod dynamics;
 pub mod modes;
 pub mod quadrature;
+pub mod simulation;
 pub mod statics;
 pub mod whisker;

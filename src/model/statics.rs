@@ -610,7 +610,22 @@ pub fn solve(
             }
         }
         let at_floor = it > 0 && geo <= 1e-15 && loadr <= 1e-13 * load;
-        if ((load_step <= 1e-13 * load || load_step == 0.0) && sigma_step <= 1e-14) || at_floor {
+        // A negligible step only means convergence if the residuals are small as well (a near-
+        // singular Jacobian makes steps tiny far from any solution).
+        let small_residual = geo <= 1e-10 && loadr <= 1e-8 * load.max(1e-300);
+        if (((load_step <= 1e-13 * load || load_step == 0.0) && sigma_step <= 1e-14)
+            && small_residual)
+            || at_floor
+        {
+            let finite = x.m0.is_finite()
+                && x.force.iter().all(|f| f.is_finite())
+                && e.y.iter().all(|v| v.is_finite());
+            if !finite || (n == 4 && !(x.sigma > 0.0 && x.sigma <= clamp.sigma_tip + 1e-9)) {
+                return Err(StaticsError::OffWhisker {
+                    sigma: x.sigma,
+                    sigma_tip: clamp.sigma_tip,
+                });
+            }
             return Ok(Solution {
                 x,
                 end: e,
@@ -782,4 +797,96 @@ pub fn solve_reference(
     start: Unknowns,
 ) -> Result<Solution, StaticsError> {
     solve(clamp, spec, start, Integrator::Adaptive(1e-13))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The assembled Jacobian against central differences of the residuals, for every surface,
+    /// whisker point and friction law.
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let clamp = Clamp {
+            base: [0.01, -0.02],
+            angle: 0.3,
+            curvature: 0.2,
+            sigma_tip: 0.95,
+        };
+        let x = Unknowns {
+            m0: -0.01,
+            force: [0.004, -0.03],
+            sigma: 0.78,
+        };
+        let surfaces = [
+            Surface::Point { p: [0.7, 0.3] },
+            Surface::Line {
+                p: [0.5, 0.4],
+                d: [0.8, 0.6],
+                n: [0.6, -0.8],
+            },
+            Surface::Circle {
+                c: [0.6, 0.5],
+                r: 0.05,
+            },
+        ];
+        for surface in surfaces {
+            for at in [WhiskerPoint::Interior, WhiskerPoint::Tip] {
+                if matches!(surface, Surface::Point { .. }) && at == WhiskerPoint::Tip {
+                    continue;
+                }
+                for friction in [
+                    Friction::Slide { dir: 1.0 },
+                    Friction::Slide { dir: -1.0 },
+                    Friction::Stick {
+                        anchor: 0.1,
+                        sigma: 0.7,
+                    },
+                ] {
+                    let spec = ContactSpec {
+                        surface,
+                        at,
+                        mu: 0.4,
+                        friction,
+                        side: -1.0,
+                        orient: 1.0,
+                    };
+                    let integ = Integrator::Adaptive(1e-13);
+                    let x0 = if at == WhiskerPoint::Tip {
+                        Unknowns {
+                            sigma: clamp.sigma_tip,
+                            ..x
+                        }
+                    } else {
+                        x
+                    };
+                    let e = shoot(&clamp, &spec, &x0, integ);
+                    let lin = residuals(&spec, &clamp, &x0, &e);
+                    for col in 0..lin.dim {
+                        let h = 1e-6;
+                        let bump = |sgn: f64| {
+                            let mut y = x0;
+                            match col {
+                                0 => y.m0 += sgn * h,
+                                1 => y.force[0] += sgn * h,
+                                2 => y.force[1] += sgn * h,
+                                _ => y.sigma += sgn * h,
+                            }
+                            let e = shoot(&clamp, &spec, &y, integ);
+                            residuals(&spec, &clamp, &y, &e).r
+                        };
+                        let (p, m) = (bump(1.0), bump(-1.0));
+                        for row in 0..lin.dim {
+                            let fd = (p[row] - m[row]) / (2.0 * h);
+                            assert!(
+                                (fd - lin.j[row][col]).abs() < 1e-6 * (1.0 + fd.abs()),
+                                "{surface:?} {at:?} {friction:?}: J[{row}][{col}] = {} vs {fd}",
+                                lin.j[row][col]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

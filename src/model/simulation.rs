@@ -1,0 +1,2234 @@
+//! One whisker through time: drive → contact phase → quasi-static equilibrium → modal dynamics
+//! → base signals. Pure and deterministic; [`WhiskerSim::step`] allocates nothing.
+//!
+//! **Frames.** The dynamics live in the frame of the whisker's base (translating and rotating
+//! with it). There the modes see the inertial forcing of the base's motion (its normal
+//! acceleration and the angular acceleration, eq 42 with U_qs the rigid motion) and, in contact,
+//! the quasi-static deflection `U_qs = d·φ_d + a·φ_a` (small-angle static shapes of the current
+//! basis: φ_d with unit displacement and, for a face, φ_a with unit slope at ε). Its amplitude is
+//! set by the nonlinear equilibrium: d matches its base curvature exactly, a its contact slope,
+//! so κ stays continuous at detachment and everything reduces to the paper's small-angle model
+//! (eqs 42–45) for small deflections.
+//!
+//! **Phases and events.** Free → contact (rolling over a vertex or a pole, the tip on a face or
+//! pole: pinned modes; tangent to a face: clamped modes) → free at detachment (N → 0) or slip-off
+//! (the contact reaches the tip), plus rolling → sliding when the whisker beyond a corner comes
+//! to lie along a face, sliding → rolling at the end of a face ("roll"), and snap at a fold of
+//! the solution branch. Every transition is located in time by root finding (independent of the
+//! step) and changes the mode basis with continuity of U and U̇. The basis also follows the
+//! drift of ε beyond `drift_tolerance`. Friction reverses direction through a stick phase.
+
+// The phase holds its knots by value and solve errors carry their state by value: both are rare
+// or bounded, and boxing them would allocate on the physics thread.
+#![allow(clippy::large_enum_variant, clippy::result_large_err)]
+
+pub mod track;
+
+use std::sync::Arc;
+
+use crate::model::contact::{Obstacle, Probe, RestPolyline, Shape, Touch, V2};
+use crate::model::drive::{BaseMotion, Drive};
+use crate::model::dynamics::profile::{Condition, QsProfile, StaticShape};
+use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump};
+use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
+use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
+use crate::model::statics::{
+    self, Clamp, ContactSpec, Friction, Motion, Solution, StaticsError, Surface, Unknowns,
+    WhiskerPoint,
+};
+use crate::model::whisker::Whisker;
+use track::{hermite, Interp, Knot, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y};
+
+/// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+    /// Whisking drive (added to every whisker's rest angle).
+    pub drive: Drive,
+    /// The array's base pose and twist.
+    pub base: BaseMotion,
+}
+
+/// A whisker placed in the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WhiskerSetup {
+    /// Name.
+    pub name: String,
+    /// Geometry and material.
+    pub whisker: Whisker,
+    /// Base position in the array frame [m].
+    pub base_offset_m: V2,
+    /// Base tangent angle at zero drive, relative to the array heading [rad].
+    pub rest_angle_rad: f64,
+    /// Intrinsic curvature A of y = A·x² [1/m]; > 0 curls toward protraction.
+    pub curvature_per_m: f64,
+    /// Height of the whisker's plane [m].
+    pub plane_height_m: f64,
+}
+
+/// Numerical parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimParams {
+    /// Physics step [s].
+    pub dt: f64,
+    /// Modes per whisker.
+    pub modes: usize,
+    /// Physics steps between quasi-static solves in contact.
+    pub statics_interval: u32,
+    /// ε drift that triggers a re-projection on the modes at the new ε.
+    pub drift_tolerance: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            dt: 5e-5,
+            modes: 8,
+            statics_interval: 20,
+            drift_tolerance: 0.002,
+        }
+    }
+}
+
+/// Exact free modes of one tip ratio.
+#[derive(Debug, Clone)]
+pub struct FreeModes {
+    /// The modes.
+    pub exact: ExactModes,
+    /// Their basis.
+    pub basis: ModeBasis,
+}
+
+/// Mode tables shared by all whiskers, and the free modes per tip ratio.
+#[derive(Debug, Clone)]
+pub struct ModeBank {
+    /// Pinned condition.
+    pub pinned: ModeTable,
+    /// Clamped condition.
+    pub clamped: ModeTable,
+    free: Vec<(f64, Arc<FreeModes>)>,
+}
+
+impl ModeBank {
+    /// Tables over ε ∈ [lo, 0.95] (lo = the smallest tip ratio) and free modes for each tip
+    /// ratio, `n` modes.
+    pub fn new(tip_ratios: &[f64], n: usize) -> Result<Self, ModeError> {
+        let lo = tip_ratios.iter().copied().fold(0.5f64, f64::min).min(0.5) * 0.999;
+        let (pinned, clamped) = std::thread::scope(|s| {
+            let p = s.spawn(|| {
+                ModeTable::build(
+                    TipCondition::Pinned,
+                    n,
+                    lo,
+                    0.95,
+                    ModeTable::DEFAULT_SPACING,
+                )
+            });
+            let c = ModeTable::build(
+                TipCondition::Clamped,
+                n,
+                lo,
+                0.95,
+                ModeTable::DEFAULT_SPACING,
+            );
+            (p.join().expect("table thread"), c)
+        });
+        let mut free: Vec<(f64, Arc<FreeModes>)> = Vec::new();
+        for &r in tip_ratios {
+            if free.iter().any(|(x, _)| *x == r) {
+                continue;
+            }
+            let exact = ExactModes::solve(TipCondition::Free, r, n)?;
+            let basis = ModeBasis::from_exact(&exact.modes);
+            free.push((r, Arc::new(FreeModes { exact, basis })));
+        }
+        Ok(Self {
+            pinned: pinned?,
+            clamped: clamped?,
+            free,
+        })
+    }
+
+    fn free_for(&self, s_tip: f64) -> Arc<FreeModes> {
+        self.free
+            .iter()
+            .find(|(x, _)| *x == s_tip)
+            .map(|(_, m)| m.clone())
+            .expect("free modes for every whisker's tip ratio")
+    }
+}
+
+/// Contact phase as reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhaseKind {
+    /// In air.
+    Free,
+    /// Pinned modes: over a vertex or pole, or the tip on a surface.
+    Rolling,
+    /// Clamped modes: tangent to a face.
+    Sliding,
+}
+
+impl PhaseKind {
+    /// Name used in CSV and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Free => "free",
+            Self::Rolling => "rolling",
+            Self::Sliding => "sliding",
+        }
+    }
+}
+
+/// Event bits (a sample carries the events of its interval).
+pub mod event {
+    /// First contact.
+    pub const CONTACT: u32 = 1;
+    /// Rolling → sliding.
+    pub const SLIDE: u32 = 2;
+    /// Sliding → rolling (a face ended at a corner, or its contact reached the tip).
+    pub const ROLL: u32 = 4;
+    /// Detachment (the contact force vanished).
+    pub const DETACH: u32 = 8;
+    /// Slip-off (the contact reached the tip).
+    pub const SLIP_OFF: u32 = 16;
+    /// Snap (a fold of the equilibrium branch, or a failed solve).
+    pub const SNAP: u32 = 32;
+    /// Names in bit order.
+    pub const NAMES: [&str; 6] = ["contact", "slide", "roll", "detach", "slip_off", "snap"];
+}
+
+/// Validity flag bits.
+pub mod flag {
+    /// The quasi-static deflection angle exceeds the small-angle range (0.5 rad).
+    pub const LARGE_DEFLECTION: u32 = 1;
+    /// The deflected whisker touches a second obstacle or feature (ignored by the model).
+    pub const SECOND_CONTACT: u32 = 2;
+    /// A static solve failed; the whisker was released (see the diagnostics).
+    pub const SOLVE_FAILED: u32 = 4;
+    /// ε lies outside the mode tables (clamped to them).
+    pub const OUTSIDE_TABLE: u32 = 8;
+    /// Names in bit order.
+    pub const NAMES: [&str; 4] = [
+        "large_deflection",
+        "second_contact",
+        "solve_failed",
+        "outside_table",
+    ];
+}
+
+/// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
+/// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
+pub const LARGE_DEFLECTION_RAD: f64 = 0.5;
+
+/// The base signals of one whisker at one instant (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WhiskerSample {
+    /// Base curvature κ = κ_qs + κ_dyn [1/m].
+    pub kappa_per_m: f64,
+    /// dκ/dt [1/(m·s)].
+    pub dkappa_per_m_s: f64,
+    /// Base bending moment M = E·I_base·κ [N·m].
+    pub moment_nm: f64,
+    /// Quasi-static part κ_qs [1/m].
+    pub kappa_qs_per_m: f64,
+    /// Contact phase.
+    pub phase: PhaseKind,
+    /// Contact position ε (NaN when free).
+    pub contact_s: f64,
+    /// Contact point [m] (NaN when free).
+    pub contact_point_m: V2,
+    /// Contact force on the whisker [N] (zero when free).
+    pub force_n: V2,
+    /// Base tangent angle [rad].
+    pub base_angle_rad: f64,
+    /// Base position [m].
+    pub base_position_m: V2,
+    /// Index of the obstacle in contact (usize::MAX when free).
+    pub obstacle: usize,
+    /// Validity flags ([`flag`]).
+    pub flags: u32,
+    /// Events since the previous sample ([`event`]).
+    pub events: u32,
+}
+
+impl Default for WhiskerSample {
+    fn default() -> Self {
+        Self {
+            kappa_per_m: 0.0,
+            dkappa_per_m_s: 0.0,
+            moment_nm: 0.0,
+            kappa_qs_per_m: 0.0,
+            phase: PhaseKind::Free,
+            contact_s: f64::NAN,
+            contact_point_m: [f64::NAN; 2],
+            force_n: [0.0; 2],
+            base_angle_rad: 0.0,
+            base_position_m: [0.0; 2],
+            obstacle: usize::MAX,
+            flags: 0,
+            events: 0,
+        }
+    }
+}
+
+/// A failed solve, reported with its state (the whisker is released, never silently).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnostic {
+    /// Time [s].
+    pub t: f64,
+    /// The error with the state that caused it.
+    pub error: StaticsError,
+}
+
+/// Which feature of which obstacle is touched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Feature {
+    Vertex(usize),
+    Face(usize),
+    TipFace(usize),
+    Circle,
+    TipCircle,
+}
+
+impl Feature {
+    fn condition(self) -> TipCondition {
+        match self {
+            Self::Face(_) => TipCondition::Clamped,
+            _ => TipCondition::Pinned,
+        }
+    }
+}
+
+/// Event function indices.
+const EV_NORMAL: usize = 0;
+const EV_TIP: usize = 1;
+const EV_FACE_START: usize = 2;
+const EV_FACE_END: usize = 3;
+const EV_SLIDE_PREV: usize = 4;
+const EV_SLIDE_NEXT: usize = 5;
+const EV_FLATTEN: usize = 6;
+const EV_FRICTION: usize = 7;
+const EV_FOLD: usize = 8;
+const EV_QUASI_STATIC: usize = 9;
+const NE: usize = 10;
+
+#[derive(Debug, Clone, Copy)]
+struct ContactState {
+    obstacle: usize,
+    feature: Feature,
+    a: Knot,
+    b: Knot,
+    /// Event at b.t still to be applied.
+    pending: Option<usize>,
+    /// Sign of det J along the current branch.
+    det_sign: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Phase {
+    /// In air; `ignore` is an obstacle just detached from (zero force, touching) that does not
+    /// count as penetrated until the whisker has cleared it once.
+    Free {
+        next_check: f64,
+        last_clear: f64,
+        ignore: Option<usize>,
+    },
+    Contact(ContactState),
+}
+
+/// Projections of the static shapes used by the forcing and the jumps, on the current basis.
+#[derive(Debug, Clone, Default)]
+struct ShapeProjections {
+    /// ∫s²·1·V_i (base translation).
+    translation: Vec<f64>,
+    /// ∫s²(1 − s)V_i (base rotation).
+    rotation: Vec<f64>,
+    /// ∫s²φ_d V_i.
+    disp: Vec<f64>,
+    /// ∫s²φ_a V_i.
+    slope: Vec<f64>,
+    /// The shapes.
+    phi_d: StaticShape,
+    phi_a: StaticShape,
+}
+
+/// One whisker's simulation state.
+#[derive(Debug, Clone)]
+pub struct WhiskerSim {
+    setup: WhiskerSetup,
+    params: SimParams,
+    l: f64,
+    sigma_tip: f64,
+    curvature_red: f64,
+    rest: RestPolyline,
+    world: Vec<V2>,
+    deflected: Vec<V2>,
+    bank: Arc<ModeBank>,
+    free: Arc<FreeModes>,
+    basis: ModeBasis,
+    next_basis: ModeBasis,
+    propagator: Propagator,
+    proj: ShapeProjections,
+    state: ModalState,
+    scratch: ModalState,
+    overlap: Vec<f64>,
+    f0: Vec<f64>,
+    f1: Vec<f64>,
+    phase: Phase,
+    flags: u32,
+    events: u32,
+    diagnostics: Vec<Diagnostic>,
+    t_now: f64,
+    started: bool,
+    second: bool,
+    /// The equilibrium the whisker was released from (a landing starts from it).
+    released: Option<(usize, Unknowns)>,
+}
+
+/// Kinematics of the base at one instant.
+#[derive(Debug, Clone, Copy)]
+struct BaseState {
+    position: V2,
+    velocity: V2,
+    accel: V2,
+    angle: f64,
+    rate: f64,
+    angular_accel: f64,
+}
+
+impl WhiskerSim {
+    /// A whisker at rest at t = 0 (free, no motion yet).
+    pub fn new(setup: WhiskerSetup, params: SimParams, bank: Arc<ModeBank>) -> Self {
+        let l = setup.whisker.cone_length_m();
+        let sigma_tip = 1.0 - setup.whisker.s_tip();
+        let free = bank.free_for(setup.whisker.s_tip());
+        let n = params.modes;
+        let rest = RestPolyline::new(setup.curvature_per_m, setup.whisker.params().length_m, 96);
+        let mut sim = Self {
+            curvature_red: setup.curvature_per_m * l,
+            world: Vec::with_capacity(rest.points.len()),
+            deflected: Vec::with_capacity(statics::RUNTIME_STEPS + 2),
+            rest,
+            l,
+            sigma_tip,
+            basis: ModeBasis::with_capacity(TipCondition::Free, n),
+            next_basis: ModeBasis::with_capacity(TipCondition::Free, n),
+            propagator: Propagator::new(),
+            proj: ShapeProjections {
+                translation: Vec::with_capacity(n),
+                rotation: Vec::with_capacity(n),
+                disp: Vec::with_capacity(n),
+                slope: Vec::with_capacity(n),
+                ..Default::default()
+            },
+            state: ModalState::zeros(n),
+            scratch: ModalState::zeros(n),
+            overlap: vec![0.0; n * n],
+            f0: vec![0.0; n],
+            f1: vec![0.0; n],
+            phase: Phase::Free {
+                next_check: 0.0,
+                last_clear: 0.0,
+                ignore: None,
+            },
+            flags: 0,
+            events: 0,
+            diagnostics: Vec::with_capacity(16),
+            t_now: 0.0,
+            started: false,
+            second: false,
+            released: None,
+            bank,
+            free,
+            setup,
+            params,
+        };
+        sim.set_free_basis();
+        sim
+    }
+
+    /// The setup.
+    pub fn setup(&self) -> &WhiskerSetup {
+        &self.setup
+    }
+
+    /// Takes the diagnostics gathered so far (failed solves).
+    pub fn take_diagnostics(&mut self, out: &mut Vec<Diagnostic>) {
+        out.append(&mut self.diagnostics);
+    }
+
+    /// The current modal state (for tests).
+    pub fn modal_state(&self) -> &ModalState {
+        &self.state
+    }
+
+    /// The quasi-static shape of the whisker at time `t` (within the current step) as a
+    /// polyline from base to tip in the world [m]: the rest shape when free, the equilibrium
+    /// up to the contact and its straight continuation beyond when in contact. For plots; it
+    /// allocates.
+    pub fn profile(&self, scene: &Scene, t: f64) -> Vec<V2> {
+        let b = self.base_state(scene, t);
+        let mut out = Vec::new();
+        match &self.phase {
+            Phase::Free { .. } => self.rest.placed(b.position, b.angle, &mut out),
+            Phase::Contact(st) => {
+                let ip = hermite(&st.a, &st.b, t);
+                let clamp = self.clamp_at(&b);
+                let x = unknowns_of(&ip.v);
+                let sigma_end = if st.a.spec.at == WhiskerPoint::Tip {
+                    self.sigma_tip
+                } else {
+                    x.sigma
+                };
+                let shot = statics::shooting::Shot {
+                    base: clamp.base,
+                    angle: clamp.angle,
+                    curvature: clamp.curvature,
+                    m0: x.m0,
+                    force: x.force,
+                    sigma_end,
+                };
+                let l = self.l;
+                let end = statics::shooting::integrate_fixed(&shot, 64, |_, y, _| {
+                    out.push([y[0] * l, y[1] * l])
+                });
+                let beyond = (self.sigma_tip - sigma_end) * l;
+                if beyond > 0.0 {
+                    let last = *out.last().expect("a profile");
+                    out.push([
+                        last[0] + beyond * end.y[2].cos(),
+                        last[1] + beyond * end.y[2].sin(),
+                    ]);
+                }
+            }
+        }
+        out
+    }
+
+    fn base_state(&self, scene: &Scene, t: f64) -> BaseState {
+        let p = scene.base.point(self.setup.base_offset_m, t);
+        let d = scene.drive.state(t);
+        BaseState {
+            position: p.position,
+            velocity: p.velocity,
+            accel: p.accel,
+            angle: p.heading + self.setup.rest_angle_rad + d.angle,
+            rate: p.heading_rate + d.rate,
+            angular_accel: d.accel,
+        }
+    }
+
+    fn clamp_at(&self, b: &BaseState) -> Clamp {
+        Clamp {
+            base: [b.position[0] / self.l, b.position[1] / self.l],
+            angle: b.angle,
+            curvature: self.curvature_red,
+            sigma_tip: self.sigma_tip,
+        }
+    }
+
+    fn motion_at(&self, b: &BaseState, obstacle: usize, scene: &Scene) -> Motion {
+        let v = scene.obstacles[obstacle].velocity;
+        Motion {
+            base_velocity: [b.velocity[0] / self.l, b.velocity[1] / self.l],
+            angle_rate: b.rate,
+            surface_velocity: [v[0] / self.l, v[1] / self.l],
+        }
+    }
+
+    fn surface_at(&self, obstacle: &Obstacle, feature: Feature, t: f64) -> Surface {
+        let l = self.l;
+        match feature {
+            Feature::Vertex(i) => {
+                let p = obstacle.vertex(i, t);
+                Surface::Point {
+                    p: [p[0] / l, p[1] / l],
+                }
+            }
+            Feature::Face(i) | Feature::TipFace(i) => {
+                let (a, d, n, _) = obstacle.face(i, t);
+                Surface::Line {
+                    p: [a[0] / l, a[1] / l],
+                    d,
+                    n,
+                }
+            }
+            Feature::Circle | Feature::TipCircle => match &obstacle.shape {
+                Shape::Circle { center, radius } => {
+                    let c = [
+                        center[0] + obstacle.velocity[0] * t,
+                        center[1] + obstacle.velocity[1] * t,
+                    ];
+                    Surface::Circle {
+                        c: [c[0] / l, c[1] / l],
+                        r: radius / l,
+                    }
+                }
+                _ => unreachable!("circle features belong to circles"),
+            },
+        }
+    }
+
+    // ---- bases ---------------------------------------------------------------------------
+
+    fn set_free_basis(&mut self) {
+        let src = &self.free.basis;
+        copy_basis(src, &mut self.basis);
+        self.finish_basis();
+    }
+
+    fn finish_basis(&mut self) {
+        let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
+        self.propagator
+            .prepare(&self.basis, k_s, zeta, self.params.dt);
+        let eps = self.basis.eps;
+        let n = self.basis.len();
+        let cond = self.basis.condition;
+        let (phi_d, phi_a) = match cond {
+            TipCondition::Free => (StaticShape::default(), StaticShape::default()),
+            TipCondition::Pinned => (shape(eps, [(0, 1.0), (2, 0.0)]), StaticShape::default()),
+            TipCondition::Clamped => (
+                shape(eps, [(0, 1.0), (1, 0.0)]),
+                shape(eps, [(0, 0.0), (1, 1.0)]),
+            ),
+        };
+        self.proj.phi_d = phi_d;
+        self.proj.phi_a = phi_a;
+        let exact = (cond == TipCondition::Free).then(|| &self.free.exact.modes[..n]);
+        let bref = BasisRef {
+            basis: &self.basis,
+            exact,
+        };
+        for (buf, prof) in [
+            (&mut self.proj.translation, QsProfile::rigid(1.0, 0.0)),
+            (&mut self.proj.rotation, QsProfile::rigid(1.0, -1.0)),
+            (&mut self.proj.disp, QsProfile::with_contact(eps, phi_d)),
+            (&mut self.proj.slope, QsProfile::with_contact(eps, phi_a)),
+        ] {
+            buf.clear();
+            buf.resize(n, 0.0);
+            project_profile(bref, &prof, buf);
+        }
+    }
+
+    fn basis_ref(&self) -> BasisRef<'_> {
+        let exact = (self.basis.condition == TipCondition::Free)
+            .then(|| &self.free.exact.modes[..self.basis.len()]);
+        BasisRef {
+            basis: &self.basis,
+            exact,
+        }
+    }
+
+    /// Changes the modal basis to `cond` at `eps` with the quasi-static jump `jump`.
+    fn change_basis(&mut self, cond: TipCondition, eps: f64, jump: &QsJump) {
+        let n = self.params.modes;
+        match cond {
+            TipCondition::Free => copy_basis(&self.free.basis, &mut self.next_basis),
+            TipCondition::Pinned => self.bank.pinned.basis_into(eps, n, &mut self.next_basis),
+            TipCondition::Clamped => self.bank.clamped.basis_into(eps, n, &mut self.next_basis),
+        }
+        let (lo, hi) = self.bank.pinned.range();
+        if cond != TipCondition::Free && !(lo..=hi).contains(&eps) {
+            self.flags |= flag::OUTSIDE_TABLE;
+        }
+        {
+            let old_exact = (self.basis.condition == TipCondition::Free)
+                .then(|| &self.free.exact.modes[..self.basis.len()]);
+            let old = BasisRef {
+                basis: &self.basis,
+                exact: old_exact,
+            };
+            let new_exact = (cond == TipCondition::Free).then(|| &self.free.exact.modes[..n]);
+            let new = BasisRef {
+                basis: &self.next_basis,
+                exact: new_exact,
+            };
+            reproject(
+                old,
+                new,
+                &self.state,
+                jump,
+                &mut self.scratch,
+                &mut self.overlap,
+            );
+        }
+        std::mem::swap(&mut self.state, &mut self.scratch);
+        std::mem::swap(&mut self.basis, &mut self.next_basis);
+        self.finish_basis();
+    }
+
+    // ---- quasi-static field ----------------------------------------------------------------
+
+    /// U_qs and U̇_qs (base frame, small-angle shapes on the current basis) from interpolated
+    /// track quantities.
+    fn qs_profiles(&self, v: &[f64; NQ], d: &[f64; NQ]) -> (QsProfile, QsProfile) {
+        let eps = self.basis.eps;
+        let m1_d = self.proj.phi_d.tuple(1.0).m;
+        let m1_a = self.proj.phi_a.tuple(1.0).m;
+        let clamped = self.basis.condition == TipCondition::Clamped;
+        let (a, ad) = if clamped {
+            (v[Q_A], d[Q_A])
+        } else {
+            (0.0, 0.0)
+        };
+        // κ_red = −(d·φ_d''(1) + a·φ_a''(1)) = −m₀
+        let dd = (v[Q_M0] - a * m1_a) / m1_d;
+        let ddot = (d[Q_M0] - ad * m1_a) / m1_d;
+        let u = self.proj.phi_d.combine(dd, &self.proj.phi_a, a);
+        let ud = self.proj.phi_d.combine(ddot, &self.proj.phi_a, ad);
+        (
+            QsProfile::with_contact(eps, u),
+            QsProfile::with_contact(eps, ud),
+        )
+    }
+
+    fn knot_qs(&self, k: &Knot) -> (QsProfile, QsProfile) {
+        self.qs_profiles(&k.q, &k.qd)
+    }
+
+    // ---- statics ------------------------------------------------------------------------
+
+    fn solve_knot(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        spec_base: &ContactSpec,
+        t: f64,
+        warm: Unknowns,
+    ) -> Result<Knot, StaticsError> {
+        let b = self.base_state(scene, t);
+        let clamp = self.clamp_at(&b);
+        let mut spec = *spec_base;
+        spec.surface = self.surface_at(&scene.obstacles[obstacle], feature, t);
+        let sol = statics::solve_runtime(&clamp, &spec, warm)?;
+        let motion = self.motion_at(&b, obstacle, scene);
+        let rates = sol.rates(&clamp, &spec, &motion);
+        let k = self.pack(t, clamp, spec, sol, rates, &b);
+        // A knot must be usable for interpolation: finite, and with rates that a quasi-static
+        // description can follow (a knot beyond that counts as the end of the branch).
+        let bound = 10.0 / self.setup.whisker.k_s();
+        if k.q.iter().chain(k.qd.iter()).any(|v| !v.is_finite()) || k.rates.sigma.abs() > bound {
+            return Err(StaticsError::Singular {
+                contact: spec,
+                at: sol.x,
+            });
+        }
+        // The contact point must lie on the surface element (faces are finite).
+        if let Feature::Face(f) | Feature::TipFace(f) = feature {
+            let (a, d, _, len) = scene.obstacles[obstacle].face(f, t);
+            let rc = [k.q[Q_X] * self.l, k.q[Q_Y] * self.l];
+            let lam = (rc[0] - a[0]) * d[0] + (rc[1] - a[1]) * d[1];
+            let slack = 0.05 * len.min(self.l);
+            if len.is_finite() && !(-slack..=len + slack).contains(&lam) {
+                return Err(StaticsError::OffWhisker {
+                    sigma: lam / len,
+                    sigma_tip: 1.0,
+                });
+            }
+        }
+        Ok(k)
+    }
+
+    fn pack(
+        &self,
+        t: f64,
+        clamp: Clamp,
+        spec: ContactSpec,
+        sol: Solution,
+        rates: statics::Rates,
+        b: &BaseState,
+    ) -> Knot {
+        let sigma = if spec.at == WhiskerPoint::Tip {
+            clamp.sigma_tip
+        } else {
+            sol.x.sigma
+        };
+        let phi = sol.end.rest_angle;
+        let c_int = 2.0 * clamp.curvature * phi.cos().powi(3);
+        let a = -(sol.end.y[2] - clamp.angle - phi);
+        let ad = -(rates.end[2] - b.rate - c_int * rates.sigma);
+        let mut q = [0.0; NQ];
+        let mut qd = [0.0; NQ];
+        q[Q_M0] = sol.x.m0;
+        qd[Q_M0] = rates.m0;
+        q[Q_SIGMA] = sigma;
+        qd[Q_SIGMA] = rates.sigma;
+        q[Q_FX] = sol.x.force[0];
+        q[Q_FY] = sol.x.force[1];
+        qd[Q_FX] = rates.force[0];
+        qd[Q_FY] = rates.force[1];
+        q[Q_X] = sol.end.y[0];
+        q[Q_Y] = sol.end.y[1];
+        qd[Q_X] = rates.end[0];
+        qd[Q_Y] = rates.end[1];
+        q[Q_A] = a;
+        qd[Q_A] = ad;
+        q[Q_N] = sol.normal;
+        qd[Q_N] = rates.normal;
+        Knot {
+            t,
+            clamp,
+            spec,
+            sol,
+            rates,
+            q,
+            qd,
+        }
+    }
+
+    /// Event functions (≥ 0 while the contact hypothesis holds).
+    fn event_values(&self, scene: &Scene, st: &ContactState, k: &Knot) -> [f64; NE] {
+        let mut g = [f64::INFINITY; NE];
+        let o = &scene.obstacles[st.obstacle];
+        g[EV_NORMAL] = k.sol.normal;
+        let psi = k.sol.end.y[2];
+        let tc = [psi.cos(), psi.sin()];
+        let rc = [k.sol.end.y[0] * self.l, k.sol.end.y[1] * self.l];
+        match st.feature {
+            Feature::Vertex(v) => {
+                g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+                let nf = o.faces();
+                // The whisker beyond the corner comes to lie along an adjacent face when it points
+                // along that face (away from the corner) and its normal component vanishes.
+                let (_, d_prev, n_prev, _) = o.face((v + nf - 1) % nf, k.t);
+                let (_, d_next, n_next, _) = o.face(v, k.t);
+                // Face v−1 runs into the corner (away from it: −d), face v out of it (+d).
+                if -(tc[0] * d_prev[0] + tc[1] * d_prev[1]) > 0.0 {
+                    g[EV_SLIDE_PREV] = tc[0] * n_prev[0] + tc[1] * n_prev[1];
+                }
+                if tc[0] * d_next[0] + tc[1] * d_next[1] > 0.0 {
+                    g[EV_SLIDE_NEXT] = tc[0] * n_next[0] + tc[1] * n_next[1];
+                }
+            }
+            Feature::Face(f) | Feature::TipFace(f) => {
+                let (a, d, n, len) = o.face(f, k.t);
+                let lambda = (rc[0] - a[0]) * d[0] + (rc[1] - a[1]) * d[1];
+                if len.is_finite() {
+                    g[EV_FACE_START] = lambda;
+                    g[EV_FACE_END] = len - lambda;
+                }
+                if matches!(st.feature, Feature::Face(_)) {
+                    g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+                } else {
+                    g[EV_FLATTEN] = -(tc[0] * n[0] + tc[1] * n[1]);
+                }
+            }
+            Feature::Circle => {
+                g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+            }
+            Feature::TipCircle => {
+                if let Shape::Circle { center, .. } = &o.shape {
+                    let c = [
+                        center[0] + o.velocity[0] * k.t,
+                        center[1] + o.velocity[1] * k.t,
+                    ];
+                    let r = [rc[0] - c[0], rc[1] - c[1]];
+                    let len = r[0].hypot(r[1]);
+                    g[EV_FLATTEN] = -(tc[0] * r[0] + tc[1] * r[1]) / len;
+                }
+            }
+        }
+        g[EV_FRICTION] = match k.spec.friction {
+            Friction::Slide { dir } => {
+                if k.spec.mu > 0.0 {
+                    dir * k.rates.slip
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Friction::Stick { .. } => k.spec.mu * k.sol.normal - k.sol.tangential.abs(),
+        };
+        g[EV_FOLD] = st.det_sign * k.sol.jac_det;
+        // Quasi-static means slow next to the whisker's own dynamics: the contact point may not
+        // move along the whisker faster than a bending wave crosses it (≈ L per k). Beyond
+        // that — approaching a fold, where the rates diverge — the whisker snaps.
+        g[EV_QUASI_STATIC] = 1.0 / self.setup.whisker.k_s() - k.rates.sigma.abs();
+        g
+    }
+
+    // ---- stepping -----------------------------------------------------------------------
+
+    /// Advances the whisker over `[t0, t1]` (one physics step) and writes the base signals at
+    /// `t1` into `out`. No allocation.
+    pub fn step(&mut self, scene: &Scene, t0: f64, t1: f64, out: &mut WhiskerSample) {
+        self.events = 0;
+        if !self.started {
+            // The drive and the base's twist start at t = 0 from rest: a velocity jump.
+            self.started = true;
+            let b = self.base_state(scene, t0);
+            let (s, c) = b.angle.sin_cos();
+            let v_perp = (-s * b.velocity[0] + c * b.velocity[1]) / self.l;
+            for i in 0..self.basis.len() {
+                self.state.qd[i] -=
+                    b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
+            }
+        }
+        let mut t = t0;
+        let mut guard = 0;
+        while t < t1 && guard < 64 {
+            guard += 1;
+            let (tb, action) = self.next_breakpoint(scene, t, t1);
+            self.advance_modal(scene, t, tb);
+            t = tb;
+            match action {
+                Action::None => {}
+                Action::Kink(dr) => self.apply_kink(scene, t, dr),
+                Action::Contact(o, touch) => self.begin_contact(scene, t, o, touch),
+                Action::Knot => self.advance_track(scene),
+            }
+        }
+        self.t_now = t1;
+        if let Phase::Contact(st) = &self.phase {
+            if st.pending.is_none() {
+                self.maybe_drift(scene, t1);
+            }
+        }
+        self.sample(scene, t1, out);
+    }
+
+    fn next_breakpoint(&mut self, scene: &Scene, t: f64, t1: f64) -> (f64, Action) {
+        // Drive rate jumps.
+        let mut best = (t1, Action::None);
+        scene.drive.kinks(t, t1, |tk, dr| {
+            if tk > t && tk < best.0 {
+                best = (tk, Action::Kink(dr));
+            }
+        });
+        match self.phase {
+            Phase::Free { .. } => {
+                if let Some((tc, o, touch)) = self.detect_contact(scene, t, best.0) {
+                    if tc < best.0 || matches!(best.1, Action::None) {
+                        best = (tc, Action::Contact(o, touch));
+                    }
+                }
+            }
+            Phase::Contact(st) => {
+                if st.b.t <= best.0 && (st.b.t < best.0 || matches!(best.1, Action::None)) {
+                    best = (st.b.t.max(t), Action::Knot);
+                }
+            }
+        }
+        best
+    }
+
+    /// Advances the modal state from `ta` to `tb` within one step, with forcing linear in time.
+    fn advance_modal(&mut self, scene: &Scene, ta: f64, tb: f64) {
+        let h = tb - ta;
+        if h <= 0.0 {
+            return;
+        }
+        self.forcing(scene, ta, true);
+        self.forcing(scene, tb, false);
+        let n = self.basis.len();
+        if (h - self.params.dt).abs() <= 1e-12 * self.params.dt {
+            self.propagator.step(&mut self.state, &self.f0, &self.f1);
+        } else {
+            let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
+            for i in 0..n {
+                let c = StepCoeffs::new(self.basis.kappa[i] / k_s, zeta, h);
+                (self.state.q[i], self.state.qd[i]) =
+                    c.apply(self.state.q[i], self.state.qd[i], self.f0[i], self.f1[i]);
+            }
+        }
+    }
+
+    /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
+    fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
+        let b = self.base_state(scene, t);
+        let (s, c) = b.angle.sin_cos();
+        let a_perp = (-s * b.accel[0] + c * b.accel[1]) / self.l;
+        let theta_dd = b.angular_accel;
+        let (mut ddd, mut add) = (0.0, 0.0);
+        if let Phase::Contact(st) = &self.phase {
+            let ip = hermite(&st.a, &st.b, t);
+            let m1_d = self.proj.phi_d.tuple(1.0).m;
+            let m1_a = self.proj.phi_a.tuple(1.0).m;
+            let clamped = self.basis.condition == TipCondition::Clamped;
+            let ar = if clamped { ip.dd[Q_A] } else { 0.0 };
+            ddd = (ip.dd[Q_M0] - ar * m1_a) / m1_d;
+            add = ar;
+        }
+        let out = if start { &mut self.f0 } else { &mut self.f1 };
+        for i in 0..self.basis.len() {
+            out[i] = -(a_perp * self.proj.translation[i]
+                + theta_dd * self.proj.rotation[i]
+                + ddd * self.proj.disp[i]
+                + add * self.proj.slope[i]);
+        }
+    }
+
+    /// A jump `dr` of the drive rate at t: the frame's impulse, and in contact the jump of the
+    /// quasi-static velocity (the track restarts at t).
+    fn apply_kink(&mut self, scene: &Scene, t: f64, dr: f64) {
+        for i in 0..self.basis.len() {
+            self.state.qd[i] -= dr * self.proj.rotation[i];
+        }
+        if let Phase::Contact(st) = self.phase {
+            // Old quasi-static velocity just before t (interpolated on the old rates), new one
+            // from a fresh solve after the jump.
+            let ip_before = hermite(&st.a, &st.b, t);
+            let (_, ud_before) = self.qs_profiles(&ip_before.v, &ip_before.d);
+            let feature = st.feature;
+            match self.solve_knot(
+                scene,
+                st.obstacle,
+                feature,
+                &st.a.spec,
+                t,
+                unknowns_of(&ip_before.v),
+            ) {
+                Ok(k) => {
+                    let (_, ud_after) = self.knot_qs(&k);
+                    let jump = QsJump {
+                        du: QsProfile::default(),
+                        dv: ud_before.combine(1.0, &ud_after, -1.0),
+                    };
+                    let mut ns = st;
+                    ns.a = k;
+                    ns.pending = None;
+                    ns.det_sign = k.sol.jac_det.signum();
+                    self.phase = Phase::Contact(ns);
+                    self.add_velocity_jump(&jump);
+                    self.schedule_next_knot(scene);
+                }
+                Err(e) => self.fail(scene, t, e),
+            }
+        }
+    }
+
+    fn add_velocity_jump(&mut self, jump: &QsJump) {
+        let n = self.basis.len();
+        let bref = self.basis_ref();
+        let mut buf = [0.0; crate::model::modes::MAX_MODES];
+        project_profile(bref, &jump.dv, &mut buf[..n]);
+        for i in 0..n {
+            self.state.qd[i] += buf[i];
+        }
+    }
+
+    // ---- free phase ---------------------------------------------------------------------
+
+    /// Contact detection over (t, t_end]: scheduled checks with a safe interval, bisection for
+    /// the instant of first contact.
+    fn detect_contact(&mut self, scene: &Scene, t: f64, t_end: f64) -> Option<(f64, usize, Touch)> {
+        let Phase::Free {
+            mut next_check,
+            mut last_clear,
+            mut ignore,
+        } = self.phase
+        else {
+            return None;
+        };
+        let reach = self.setup.whisker.params().length_m;
+        let max_rate = scene.drive.max_rate() + scene.base.angular.abs();
+        let mut found = None;
+        while next_check <= t_end {
+            let tc = next_check.max(t);
+            let b = self.base_state(scene, tc);
+            self.rest.placed(b.position, b.angle, &mut self.world);
+            let mut dmin = f64::INFINITY;
+            let mut hit = None;
+            for (i, o) in scene.obstacles.iter().enumerate() {
+                if !o.visible_at(self.setup.plane_height_m) {
+                    continue;
+                }
+                let coarse = o.coarse_distance(b.position, reach, tc);
+                if coarse > 0.0 {
+                    dmin = dmin.min(coarse);
+                    continue;
+                }
+                let probe = Probe {
+                    obstacle: o,
+                    world: &self.world,
+                    rest: &self.rest,
+                    t: tc,
+                };
+                let d = probe.distance();
+                if ignore == Some(i) {
+                    if d > 0.0 {
+                        ignore = None;
+                    } else {
+                        // Still touching the surface it left: look again very soon.
+                        dmin = dmin.min(0.0);
+                        continue;
+                    }
+                }
+                if probe.penetrates() {
+                    hit = Some(i);
+                    break;
+                }
+                dmin = dmin.min(d);
+            }
+            if let Some(i) = hit {
+                // Penetrating already at the last clear time (right after a release): the whisker
+                // lands on the obstacle; find where by rotating back to first touch.
+                let b_clear = self.base_state(scene, last_clear);
+                self.rest
+                    .placed(b_clear.position, b_clear.angle, &mut self.world);
+                let was_clear = last_clear < tc
+                    && !Probe {
+                        obstacle: &scene.obstacles[i],
+                        world: &self.world,
+                        rest: &self.rest,
+                        t: last_clear,
+                    }
+                    .penetrates();
+                if was_clear {
+                    let (t_hit, touch) = self.locate_contact(scene, i, last_clear, tc);
+                    found = Some((t_hit, i, touch));
+                } else {
+                    found = Some((tc, i, Touch::Landing));
+                }
+                break;
+            }
+            last_clear = tc;
+            // Largest speed of any whisker point, plus the fastest obstacle.
+            let obstacle_speed = scene
+                .obstacles
+                .iter()
+                .map(|o| o.velocity[0].hypot(o.velocity[1]))
+                .fold(0.0, f64::max);
+            let vmax = scene
+                .base
+                .max_speed(self.setup.base_offset_m[0].hypot(self.setup.base_offset_m[1]) + reach)
+                + max_rate * reach
+                + obstacle_speed;
+            let safe = if vmax > 0.0 && dmin.is_finite() {
+                dmin / vmax
+            } else {
+                f64::INFINITY
+            };
+            // Never step past the safe time; recheck at least every step when close.
+            next_check = tc + safe.max(1e-3 * self.params.dt);
+            if !next_check.is_finite() {
+                next_check = f64::INFINITY;
+                break;
+            }
+        }
+        self.phase = Phase::Free {
+            next_check,
+            last_clear,
+            ignore,
+        };
+        found
+    }
+
+    fn locate_contact(
+        &mut self,
+        scene: &Scene,
+        i: usize,
+        mut lo: f64,
+        mut hi: f64,
+    ) -> (f64, Touch) {
+        let o = &scene.obstacles[i];
+        for _ in 0..80 {
+            if hi - lo <= 1e-12 * hi.abs().max(1e-3) {
+                break;
+            }
+            let mid = 0.5 * (lo + hi);
+            let b = self.base_state(scene, mid);
+            self.rest.placed(b.position, b.angle, &mut self.world);
+            let probe = Probe {
+                obstacle: o,
+                world: &self.world,
+                rest: &self.rest,
+                t: mid,
+            };
+            if probe.penetrates() {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let b = self.base_state(scene, lo);
+        self.rest.placed(b.position, b.angle, &mut self.world);
+        let probe = Probe {
+            obstacle: o,
+            world: &self.world,
+            rest: &self.rest,
+            t: lo,
+        };
+        (hi, probe.touch())
+    }
+
+    fn begin_contact(&mut self, scene: &Scene, t: f64, obstacle: usize, touch: Touch) {
+        if touch == Touch::Landing {
+            self.land(scene, t, obstacle);
+            return;
+        }
+        let o = &scene.obstacles[obstacle];
+        let (feature, arc) = match touch {
+            Touch::Landing => unreachable!("handled above"),
+            Touch::Vertex { vertex, arc } => (Feature::Vertex(vertex), arc),
+            Touch::Face { face, arc } => (Feature::Face(face), arc),
+            Touch::TipOnFace { face } => (Feature::TipFace(face), f64::NAN),
+            Touch::Circle { arc } => (Feature::Circle, arc),
+            Touch::TipOnCircle => (Feature::TipCircle, f64::NAN),
+        };
+        let b = self.base_state(scene, t);
+        let clamp = self.clamp_at(&b);
+        let sigma0 = if arc.is_nan() {
+            self.sigma_tip
+        } else {
+            (arc / self.l).min(self.sigma_tip)
+        };
+        let spec = self.contact_template(o, feature, t, &clamp, sigma0);
+        let warm = Unknowns {
+            m0: 0.0,
+            force: [0.0, 0.0],
+            sigma: sigma0,
+        };
+        match self.solve_new_contact(scene, obstacle, feature, &spec, t, warm) {
+            Ok(k) => self.start_contact(scene, obstacle, feature, k),
+            Err(e) => self.fail(scene, t, e),
+        }
+    }
+
+    /// The whisker was released while its rest shape penetrates `obstacle` (after a snap or a
+    /// slip-off): it lands on it. Each feature of the obstacle is a candidate. Its surface is
+    /// first moved (along its normal, or onto the whisker for a corner) to where it just touches
+    /// the rest shape, then brought back to its true place while the equilibrium on it is
+    /// continued. The candidate that needed the smallest move, whose equilibrium pushes (N > 0)
+    /// and does not pass through the obstacle elsewhere, is the landing.
+    fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
+        let o = &scene.obstacles[obstacle];
+        let b = self.base_state(scene, t);
+        self.rest.placed(b.position, b.angle, &mut self.world);
+        let mut features = [None; 34];
+        match &o.shape {
+            Shape::Polygon { vertices } => {
+                for i in 0..vertices.len().min(16) {
+                    features[2 * i] = Some(Feature::TipFace(i));
+                    features[2 * i + 1] = Some(Feature::Vertex(i));
+                }
+            }
+            Shape::Wall { .. } => {
+                features[0] = Some(Feature::TipFace(0));
+            }
+            Shape::Circle { .. } => {
+                features[0] = Some(Feature::TipCircle);
+                features[1] = Some(Feature::Circle);
+            }
+        }
+        // First: the equilibrium the whisker snapped from, continued onto each candidate — the
+        // landing closest to it in base moment (κ is continuous through a snap in reality).
+        let prior = self
+            .released
+            .take()
+            .filter(|(i, _)| *i == obstacle)
+            .map(|(_, x)| x);
+        if let Some(x0) = prior {
+            let clamp = self.clamp_at(&b);
+            let mut pick: Option<(f64, Feature, Knot)> = None;
+            for feature in features.into_iter().flatten() {
+                if !matches!(feature, Feature::TipFace(_) | Feature::TipCircle) {
+                    continue;
+                }
+                let template = self.contact_template(o, feature, t, &clamp, self.sigma_tip);
+                let warm = Unknowns {
+                    sigma: self.sigma_tip,
+                    ..x0
+                };
+                // Straight from the released equilibrium, with friction sliding either way (the
+                // frictionless branch through this state may be a different one).
+                for dir in [1.0, -1.0] {
+                    let spec = ContactSpec {
+                        friction: Friction::Slide { dir },
+                        ..template
+                    };
+                    let Ok(k) = self.solve_knot(scene, obstacle, feature, &spec, t, warm) else {
+                        continue;
+                    };
+                    let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
+                    if k.sol.normal > 0.0 && consistent && !self.deflected_penetrates(o, &k) {
+                        let dist = (k.sol.x.m0 - x0.m0).abs();
+                        if pick.as_ref().is_none_or(|(d, _, _)| dist < *d) {
+                            pick = Some((dist, feature, k));
+                        }
+                    }
+                }
+            }
+            if let Some((_, feature, k)) = pick {
+                self.events |= event::SNAP;
+                self.start_contact(scene, obstacle, feature, k);
+                return;
+            }
+        }
+        let mut best: Option<(f64, Feature, Knot)> = None;
+        for feature in features.into_iter().flatten() {
+            let Some((shift, arc)) = self.touching_shift(o, feature, t) else {
+                continue;
+            };
+            let size = shift[0].hypot(shift[1]);
+            if best.as_ref().is_some_and(|(d, _, _)| size >= *d) {
+                continue;
+            }
+            if let Some(k) = self.continue_from_shift(scene, obstacle, feature, &b, t, shift, arc) {
+                best = Some((size, feature, k));
+            }
+        }
+        match best {
+            Some((_, feature, k)) => {
+                self.events |= event::SNAP;
+                self.start_contact(scene, obstacle, feature, k);
+            }
+            None => {
+                // Nowhere to land: report it and let the whisker through the obstacle.
+                self.flags |= flag::SOLVE_FAILED;
+                self.phase = Phase::Free {
+                    next_check: t + self.params.dt,
+                    last_clear: t,
+                    ignore: Some(obstacle),
+                };
+            }
+        }
+    }
+
+    /// The translation [m] that brings `feature` onto the placed rest shape (`self.world`) when
+    /// the rest shape penetrates it, with the touching arc length [m]; `None` if the feature is
+    /// not penetrated or its touching point is off the whisker or the face.
+    fn touching_shift(&self, o: &Obstacle, feature: Feature, t: f64) -> Option<(V2, f64)> {
+        let w = &self.world;
+        let tip = *w.last()?;
+        let len = *self.rest.arc.last()?;
+        match feature {
+            Feature::TipFace(f) => {
+                let (a, d, n, l) = o.face(f, t);
+                let lam = (tip[0] - a[0]) * d[0] + (tip[1] - a[1]) * d[1];
+                let gap = (tip[0] - a[0]) * n[0] + (tip[1] - a[1]) * n[1];
+                (gap < 0.0 && (0.0..=l).contains(&lam)).then_some(([gap * n[0], gap * n[1]], len))
+            }
+            Feature::TipCircle => match &o.shape {
+                Shape::Circle { center, radius } => {
+                    let c = [center[0] + o.velocity[0] * t, center[1] + o.velocity[1] * t];
+                    let q = [tip[0] - c[0], tip[1] - c[1]];
+                    let dist = q[0].hypot(q[1]);
+                    (dist < *radius && dist > 0.0).then(|| {
+                        let k = (dist - radius) / dist;
+                        ([q[0] * k, q[1] * k], len)
+                    })
+                }
+                _ => None,
+            },
+            Feature::Vertex(v) => {
+                let p = o.vertex(v, t);
+                if o.signed_distance(p, t) > 0.0 {
+                    return None;
+                }
+                let (g, arc, foot) = self.closest_on_rest(p)?;
+                // Only a corner on the whisker's far side from the obstacle body can push it.
+                let inside = o.interior_point(t);
+                let e = [p[0] - foot[0], p[1] - foot[1]];
+                let towards_body = e[0] * (inside[0] - foot[0]) + e[1] * (inside[1] - foot[1]);
+                (towards_body < 0.0 && g > 0.0).then_some(([foot[0] - p[0], foot[1] - p[1]], arc))
+            }
+            Feature::Circle => match &o.shape {
+                Shape::Circle { center, radius } => {
+                    let c = [center[0] + o.velocity[0] * t, center[1] + o.velocity[1] * t];
+                    let (g, arc, foot) = self.closest_on_rest(c)?;
+                    (g < *radius && g > 0.0).then(|| {
+                        let k = (g - radius) / g;
+                        // Move the pole away from the whisker until its surface touches the foot.
+                        ([(foot[0] - c[0]) * k, (foot[1] - c[1]) * k], arc)
+                    })
+                }
+                _ => None,
+            },
+            Feature::Face(_) => None,
+        }
+    }
+
+    /// Distance from `p` to the placed rest polyline, the arc length and the foot of the closest
+    /// interior point; `None` at the whisker's ends.
+    fn closest_on_rest(&self, p: V2) -> Option<(f64, f64, V2)> {
+        let w = &self.world;
+        let (mut best, mut arc, mut foot, mut interior) = (f64::INFINITY, 0.0, [0.0, 0.0], false);
+        for (k, seg) in w.windows(2).enumerate() {
+            let (d, u, _) = crate::model::contact::segment_distance(seg[0], seg[1], p, p);
+            if d < best {
+                best = d;
+                arc = self.rest.arc[k] + u * (self.rest.arc[k + 1] - self.rest.arc[k]);
+                foot = [
+                    seg[0][0] + u * (seg[1][0] - seg[0][0]),
+                    seg[0][1] + u * (seg[1][1] - seg[0][1]),
+                ];
+                interior = !((k == 0 && u <= 0.0) || (k + 2 == w.len() && u >= 1.0));
+            }
+        }
+        interior.then_some((best, arc, foot))
+    }
+
+    /// Continues the equilibrium on `feature` while its surface moves from `shift` (touching
+    /// the rest shape) back to its place; the final knot if admissible.
+    #[allow(clippy::too_many_arguments)]
+    fn continue_from_shift(
+        &mut self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        b: &BaseState,
+        t: f64,
+        shift: V2,
+        arc: f64,
+    ) -> Option<Knot> {
+        let o = &scene.obstacles[obstacle];
+        let clamp = self.clamp_at(b);
+        let sigma0 = (arc / self.l).min(self.sigma_tip);
+        let template = self.contact_template(o, feature, t, &clamp, sigma0);
+        let true_surface = template.surface;
+        // With friction along the way (its lateral force picks the side a pushed tip bends to,
+        // where a frictionless push along the whisker would meet a buckling point), either way.
+        let mut found: Option<Knot> = None;
+        for dir in [1.0, -1.0] {
+            let mut spec = ContactSpec {
+                friction: Friction::Slide { dir },
+                ..template
+            };
+            let mut x = Unknowns {
+                m0: 0.0,
+                force: [0.0, 0.0],
+                sigma: sigma0,
+            };
+            let (mut done, mut step) = (0.0f64, 1.0 / 16.0);
+            let mut ok = true;
+            while done < 1.0 {
+                let next = (done + step).min(1.0);
+                let k = 1.0 - next;
+                spec.surface =
+                    translated(true_surface, [k * shift[0] / self.l, k * shift[1] / self.l]);
+                match statics::solve_runtime(&clamp, &spec, x) {
+                    Ok(sol) => {
+                        x = sol.x;
+                        done = next;
+                        step = (step * 1.5).min(0.25);
+                    }
+                    Err(_) if step < 1e-4 => {
+                        ok = false;
+                        break;
+                    }
+                    Err(_) => step *= 0.5,
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let spec = ContactSpec {
+                surface: true_surface,
+                ..spec
+            };
+            let Ok(k) = self.solve_knot(scene, obstacle, feature, &spec, t, x) else {
+                continue;
+            };
+            let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
+            if k.sol.normal > 0.0
+                && consistent
+                && !self.deflected_penetrates(o, &k)
+                && found
+                    .as_ref()
+                    .is_none_or(|f| k.sol.x.m0.abs() < f.sol.x.m0.abs())
+            {
+                found = Some(k);
+            }
+        }
+        found
+    }
+
+    /// Whether the equilibrium of knot `k` passes through obstacle `o` away from the contact.
+    fn deflected_penetrates(&mut self, o: &Obstacle, k: &Knot) -> bool {
+        let l = self.l;
+        let sigma_end = if k.spec.at == WhiskerPoint::Tip {
+            self.sigma_tip
+        } else {
+            k.sol.x.sigma
+        };
+        let shot = statics::shooting::Shot {
+            base: k.clamp.base,
+            angle: k.clamp.angle,
+            curvature: k.clamp.curvature,
+            m0: k.sol.x.m0,
+            force: k.sol.x.force,
+            sigma_end,
+        };
+        self.deflected.clear();
+        let buf = &mut self.deflected;
+        let end = statics::shooting::integrate_fixed(&shot, statics::RUNTIME_STEPS, |_, y, _| {
+            buf.push([y[0] * l, y[1] * l])
+        });
+        let beyond = (self.sigma_tip - sigma_end) * l;
+        let n = self.deflected.len();
+        // Drop the last node (the contact itself) and test the rest, then the free end.
+        let probe_pts = &self.deflected[..n.saturating_sub(2)];
+        if o.intersects_polyline(probe_pts, k.t) {
+            return true;
+        }
+        if beyond > 1e-9 {
+            let c = self.deflected[n - 1];
+            let from = [
+                c[0] + 1e-3 * beyond * end.y[2].cos(),
+                c[1] + 1e-3 * beyond * end.y[2].sin(),
+            ];
+            let tip = [
+                c[0] + beyond * end.y[2].cos(),
+                c[1] + beyond * end.y[2].sin(),
+            ];
+            return o.intersects_polyline(&[from, tip], k.t);
+        }
+        false
+    }
+
+    /// The contact specification (side, orientation) of `feature` for the whisker at `clamp`,
+    /// touching at σ₀.
+    fn contact_template(
+        &self,
+        o: &Obstacle,
+        feature: Feature,
+        t: f64,
+        clamp: &Clamp,
+        sigma0: f64,
+    ) -> ContactSpec {
+        let surface = self.surface_at(o, feature, t);
+        let shot = statics::shooting::Shot {
+            base: clamp.base,
+            angle: clamp.angle,
+            curvature: clamp.curvature,
+            m0: 0.0,
+            force: [0.0, 0.0],
+            sigma_end: sigma0,
+        };
+        let rest_end =
+            statics::shooting::integrate_fixed(&shot, statics::RUNTIME_STEPS, |_, _, _| {});
+        let psi = rest_end.y[2];
+        let tc = [psi.cos(), psi.sin()];
+        let nc = [-psi.sin(), psi.cos()];
+        let inside = o.interior_point(t);
+        let rel = [
+            inside[0] / self.l - rest_end.y[0],
+            inside[1] / self.l - rest_end.y[1],
+        ];
+        let side = if rel[0] * nc[0] + rel[1] * nc[1] >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        let orient = match surface {
+            Surface::Line { d, .. } => (tc[0] * d[0] + tc[1] * d[1]).signum(),
+            Surface::Circle { c, .. } => {
+                let q = [rest_end.y[0] - c[0], rest_end.y[1] - c[1]];
+                (tc[0] * -q[1] + tc[1] * q[0]).signum()
+            }
+            Surface::Point { .. } => 1.0,
+        };
+        let at = match feature {
+            Feature::TipFace(_) | Feature::TipCircle => WhiskerPoint::Tip,
+            _ => WhiskerPoint::Interior,
+        };
+        ContactSpec {
+            surface,
+            at,
+            mu: o.friction,
+            friction: Friction::Slide { dir: 1.0 },
+            side,
+            orient: if orient == 0.0 { 1.0 } else { orient },
+        }
+    }
+
+    /// Enters the contact phase with knot `k`: basis change and the quasi-static field's jump
+    /// (the field before is that of a free whisker, zero).
+    fn start_contact(&mut self, scene: &Scene, obstacle: usize, feature: Feature, k: Knot) {
+        let st = ContactState {
+            obstacle,
+            feature,
+            a: k,
+            b: k,
+            pending: None,
+            det_sign: k.sol.jac_det.signum(),
+        };
+        self.phase = Phase::Contact(st);
+        let eps = 1.0 - k.q[Q_SIGMA];
+        self.change_basis(feature.condition(), eps, &QsJump::default());
+        let (u, ud) = self.knot_qs(&k);
+        self.add_jump_on_current(&QsJump {
+            du: u.scaled(-1.0),
+            dv: ud.scaled(-1.0),
+        });
+        self.events |= event::CONTACT;
+        self.schedule_next_knot(scene);
+    }
+
+    /// Solves a contact that starts at t: frictionless first, because the direction in which
+    /// the whisker slides over the surface follows from the kinematics, then with friction
+    /// leaning against it (or sticking if it does not slide).
+    fn solve_new_contact(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        template: &ContactSpec,
+        t: f64,
+        warm: Unknowns,
+    ) -> Result<Knot, StaticsError> {
+        let mut spec = *template;
+        let mu = spec.mu;
+        spec.mu = 0.0;
+        spec.friction = Friction::Slide { dir: 1.0 };
+        let k0 = self.solve_knot(scene, obstacle, feature, &spec, t, warm)?;
+        if mu == 0.0 {
+            return Ok(k0);
+        }
+        spec.mu = mu;
+        spec.friction = slide_or_stick(&k0, mu);
+        if matches!(spec.friction, Friction::Stick { .. }) {
+            // A contact starts with (nearly) zero force, where sticking is singular (an
+            // inextensible whisker cannot hold a point by bending alone) and the first-order slip
+            // may vanish (a whisker turning about its base keeps its distance to a point it
+            // touches): it starts sliding in the direction of the second-order motion, read one
+            // statics interval ahead; the friction events take over from there.
+            let ahead = t + self.params.statics_interval.max(1) as f64 * self.params.dt;
+            let mut probe = spec;
+            probe.mu = 0.0;
+            probe.friction = Friction::Slide { dir: 1.0 };
+            let dir = match self.solve_knot(scene, obstacle, feature, &probe, ahead, k0.sol.x) {
+                Ok(k1) if k1.sol.slip != k0.sol.slip => (k1.sol.slip - k0.sol.slip).signum(),
+                _ => 1.0,
+            };
+            spec.friction = Friction::Slide { dir };
+        }
+        self.solve_knot(scene, obstacle, feature, &spec, t, k0.sol.x)
+    }
+
+    /// Adds the projection of a quasi-static jump on the current basis to the modal state.
+    fn add_jump_on_current(&mut self, jump: &QsJump) {
+        let n = self.basis.len();
+        let bref = self.basis_ref();
+        let mut bu = [0.0; crate::model::modes::MAX_MODES];
+        let mut bv = [0.0; crate::model::modes::MAX_MODES];
+        project_profile(bref, &jump.du, &mut bu[..n]);
+        project_profile(bref, &jump.dv, &mut bv[..n]);
+        for i in 0..n {
+            self.state.q[i] += bu[i];
+            self.state.qd[i] += bv[i];
+        }
+    }
+
+    // ---- contact track ------------------------------------------------------------------
+
+    fn schedule_next_knot(&mut self, scene: &Scene) {
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        let dt = self.params.dt;
+        let interval = self.params.statics_interval.max(1) as f64 * dt;
+        // Next knot on the global grid of multiples of the interval (deterministic placement).
+        let ta = st.a.t;
+        let mut tb = ((ta / interval).floor() + 1.0) * interval;
+        if tb - ta < 1e-9 * interval {
+            tb += interval;
+        }
+        let warm = extrapolate(&st.a, tb);
+        match self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tb, warm) {
+            Ok(kb) => {
+                st.b = kb;
+                st.pending = None;
+                self.phase = Phase::Contact(st);
+                self.check_events(scene);
+            }
+            Err(_) => {
+                // Halve toward the last good knot to find where the branch ends.
+                st.b = st.a;
+                self.phase = Phase::Contact(st);
+                self.locate_failure(scene, ta, tb);
+            }
+        }
+    }
+
+    /// Finds the first event between the knots a and b, moves b there and marks it pending.
+    fn check_events(&mut self, scene: &Scene) {
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        let ga = self.event_values(scene, &st, &st.a);
+        let gb = self.event_values(scene, &st, &st.b);
+        let mut first: Option<(f64, usize, Knot)> = None;
+        let mut normal_event = None;
+        for e in 0..NE {
+            if ga[e] >= 0.0 && gb[e] < 0.0 {
+                if let Some((te, k)) = self.locate_event(scene, &st, e) {
+                    if e == EV_NORMAL {
+                        normal_event = Some((te, e, k));
+                    }
+                    if first.as_ref().is_none_or(|f| te < f.0) {
+                        first = Some((te, e, k));
+                    }
+                }
+            }
+        }
+        let mut first: Option<(f64, usize, Knot)> = first;
+        if let (Some(f), Some(n)) = (first.as_ref(), normal_event) {
+            // When the force vanishes, the friction law and the geometry change with it: the
+            // detachment wins over events located within a microsecond of it.
+            if f.1 != EV_NORMAL && (n.0 - f.0).abs() < 1e-6 {
+                first = Some(n);
+            }
+        }
+        if let Some((_, e, k)) = first {
+            st.b = k;
+            st.pending = Some(e);
+        }
+        if st.b.sol.end.max_deflection > LARGE_DEFLECTION_RAD {
+            self.flags |= flag::LARGE_DEFLECTION;
+        }
+        self.second = self.touches_another(scene, &st, &st.b);
+        self.phase = Phase::Contact(st);
+    }
+
+    /// Whether the deflected whisker at knot `k` (approximated by base → contact → straight
+    /// continuation to the tip) enters another obstacle, or the same obstacle elsewhere.
+    fn touches_another(&self, scene: &Scene, st: &ContactState, k: &Knot) -> bool {
+        let l = self.l;
+        let base = [k.clamp.base[0] * l, k.clamp.base[1] * l];
+        let rc = [k.sol.end.y[0] * l, k.sol.end.y[1] * l];
+        let psi = k.sol.end.y[2];
+        let beyond = (self.sigma_tip - k.q[Q_SIGMA]) * l;
+        let tip = [rc[0] + beyond * psi.cos(), rc[1] + beyond * psi.sin()];
+        // Shrink the pieces next to the contact so that touching the contact surface itself does
+        // not count.
+        let shrink = |a: V2, b: V2, f: f64| [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+        let reach = self.setup.whisker.params().length_m;
+        scene.obstacles.iter().enumerate().any(|(i, o)| {
+            if !o.visible_at(self.setup.plane_height_m) || o.coarse_distance(base, reach, k.t) > 0.0
+            {
+                return false;
+            }
+            if i == st.obstacle {
+                let near = [shrink(base, rc, 0.0), shrink(base, rc, 0.95)];
+                o.intersects_polyline(&near, k.t)
+            } else {
+                o.intersects_polyline(&[base, rc, tip], k.t)
+            }
+        })
+    }
+
+    /// Root of event function `e` between knots a and b (Illinois regula falsi on solves).
+    fn locate_event(&self, scene: &Scene, st: &ContactState, e: usize) -> Option<(f64, Knot)> {
+        let (mut lo, mut hi) = (st.a, st.b);
+        let mut glo = self.event_values(scene, st, &lo)[e];
+        let mut ghi = self.event_values(scene, st, &hi)[e];
+        let mut side = 0;
+        for _ in 0..60 {
+            if hi.t - lo.t <= 1e-10 * hi.t.abs().max(1e-3) {
+                break;
+            }
+            let mut tm = if glo.is_finite() && ghi.is_finite() && glo != ghi {
+                lo.t + (hi.t - lo.t) * glo / (glo - ghi)
+            } else {
+                0.5 * (lo.t + hi.t)
+            };
+            if !(tm > lo.t && tm < hi.t) {
+                tm = 0.5 * (lo.t + hi.t);
+            }
+            let warm = unknowns_of(&hermite(&lo, &hi, tm).v);
+            let k = match self.solve_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
+                Ok(k) => k,
+                Err(_) => {
+                    // The branch ends before tm: treat the failure point as the event side.
+                    hi = Knot { t: tm, ..hi };
+                    ghi = -1.0;
+                    continue;
+                }
+            };
+            let g = self.event_values(scene, st, &k)[e];
+            if g >= 0.0 {
+                lo = k;
+                glo = g;
+                if side == -1 {
+                    ghi *= 0.5;
+                }
+                side = -1;
+            } else {
+                hi = k;
+                ghi = g;
+                if side == 1 {
+                    glo *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        Some((lo.t, lo))
+    }
+
+    /// The solve failed somewhere in (ta, tb]: find the last good time and snap there.
+    fn locate_failure(&mut self, scene: &Scene, ta: f64, tb: f64) {
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        let (mut lo, mut hi) = (st.a, tb);
+        let mut last_err = None;
+        for _ in 0..40 {
+            if hi - lo.t <= 1e-9 * hi.abs().max(1e-3) {
+                break;
+            }
+            let tm = 0.5 * (lo.t + hi);
+            match self.solve_knot(
+                scene,
+                st.obstacle,
+                st.feature,
+                &lo.spec,
+                tm,
+                extrapolate(&lo, tm),
+            ) {
+                // Knots whose rates already break the quasi-static assumption count as past the
+                // end of the branch (their rates would make the interpolation overshoot).
+                Ok(k) if k.rates.sigma.abs() <= 1.0 / self.setup.whisker.k_s() => lo = k,
+                Ok(_) => hi = tm,
+                Err(e) => {
+                    hi = tm;
+                    last_err = Some(e);
+                }
+            }
+        }
+        let _ = ta;
+        st.b = lo;
+        st.pending = Some(EV_FOLD);
+        self.phase = Phase::Contact(st);
+        if let Some(e) = last_err {
+            if self.diagnostics.len() < self.diagnostics.capacity() {
+                self.diagnostics.push(Diagnostic { t: hi, error: e });
+            }
+        }
+    }
+
+    /// Called when the dynamics reach knot b: apply a pending event or move on.
+    fn advance_track(&mut self, scene: &Scene) {
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        if let Some(e) = st.pending {
+            self.transition(scene, e, st.b);
+            return;
+        }
+        st.a = st.b;
+        self.phase = Phase::Contact(st);
+        self.maybe_drift(scene, st.a.t);
+        self.schedule_next_knot(scene);
+    }
+
+    fn maybe_drift(&mut self, scene: &Scene, t: f64) {
+        let Phase::Contact(st) = &self.phase else {
+            return;
+        };
+        if self.basis.condition == TipCondition::Free {
+            return;
+        }
+        let ip = hermite(&st.a, &st.b, t);
+        let eps = 1.0 - ip.v[Q_SIGMA];
+        if (eps - self.basis.eps).abs() > self.params.drift_tolerance {
+            let cond = self.basis.condition;
+            self.change_basis(cond, eps, &QsJump::default());
+        }
+        let _ = scene;
+    }
+
+    /// Applies the transition flagged by event function `e` at knot `k`.
+    fn transition(&mut self, scene: &Scene, e: usize, k: Knot) {
+        let Phase::Contact(st) = self.phase else {
+            return;
+        };
+        let o = &scene.obstacles[st.obstacle];
+        let t = k.t;
+        let (u_old, mut ud_old) = self.knot_qs(&k);
+        if e == EV_FOLD || e == EV_QUASI_STATIC {
+            // At a fold the quasi-static rates diverge; the whisker leaves it with the velocity
+            // it had on the branch, taken from the last regular knot.
+            ud_old = self.knot_qs(&st.a).1;
+        }
+        // Candidate follow-ups, tried in order; None = free.
+        let mut candidates: [Option<(Feature, WhiskerPoint)>; 2] = [None, None];
+        let mut ev = event::DETACH;
+        match (e, st.feature) {
+            (EV_FRICTION, _) => {
+                // Friction state change: same contact, new friction law, no basis change.
+                let mut spec = k.spec;
+                spec.friction = match k.spec.friction {
+                    Friction::Slide { .. } => stick_anchor(&k),
+                    Friction::Stick { .. } => Friction::Slide {
+                        dir: -k.sol.tangential.signum(),
+                    },
+                };
+                match self.solve_knot(scene, st.obstacle, st.feature, &spec, t, k.sol.x) {
+                    Ok(nk) => {
+                        let mut ns = st;
+                        ns.a = nk;
+                        ns.b = nk;
+                        ns.pending = None;
+                        ns.det_sign = nk.sol.jac_det.signum();
+                        self.phase = Phase::Contact(ns);
+                        self.schedule_next_knot(scene);
+                    }
+                    // A friction change as the force vanishes is a detachment.
+                    Err(_)
+                        if k.sol.normal
+                            <= 1e-9
+                                * (k.sol.x.force[0].hypot(k.sol.x.force[1])
+                                    + k.sol.x.m0.abs()
+                                    + 1e-12) =>
+                    {
+                        self.release(scene, t, &u_old, &ud_old, event::DETACH);
+                    }
+                    Err(err) => self.fail(scene, t, err),
+                }
+                return;
+            }
+            (EV_NORMAL, _) => {}
+            (EV_TIP, Feature::Vertex(v)) => {
+                ev = event::SLIP_OFF;
+                let nf = o.faces();
+                candidates = [
+                    Some((Feature::TipFace((v + nf - 1) % nf), WhiskerPoint::Tip)),
+                    Some((Feature::TipFace(v), WhiskerPoint::Tip)),
+                ];
+            }
+            (EV_TIP, Feature::Circle) => {
+                ev = event::SLIP_OFF;
+                candidates[0] = Some((Feature::TipCircle, WhiskerPoint::Tip));
+            }
+            (EV_TIP, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] = Some((Feature::TipFace(f), WhiskerPoint::Tip));
+            }
+            (EV_SLIDE_PREV, Feature::Vertex(v)) => {
+                ev = event::SLIDE;
+                let nf = o.faces();
+                candidates[0] = Some((Feature::Face((v + nf - 1) % nf), WhiskerPoint::Interior));
+            }
+            (EV_SLIDE_NEXT, Feature::Vertex(v)) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Face(v), WhiskerPoint::Interior));
+            }
+            (EV_FACE_START, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] = Some((Feature::Vertex(f), WhiskerPoint::Interior));
+            }
+            (EV_FACE_END, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] =
+                    Some((Feature::Vertex((f + 1) % o.faces()), WhiskerPoint::Interior));
+            }
+            (EV_FACE_START | EV_FACE_END, Feature::TipFace(_)) => {
+                ev = event::SLIP_OFF;
+            }
+            (EV_FLATTEN, Feature::TipFace(f)) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Face(f), WhiskerPoint::Interior));
+            }
+            (EV_FLATTEN, Feature::TipCircle) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Circle, WhiskerPoint::Interior));
+            }
+            (EV_FOLD | EV_QUASI_STATIC, _) => {
+                ev = event::SNAP;
+            }
+            _ => {}
+        }
+        for cand in candidates.into_iter().flatten() {
+            let (feature, at) = cand;
+            let mut spec = k.spec;
+            spec.at = at;
+            spec.surface = self.surface_at(o, feature, t);
+            if let (Feature::Face(_), Surface::Line { d, .. }) = (feature, spec.surface) {
+                let psi = k.sol.end.y[2];
+                spec.orient = if psi.cos() * d[0] + psi.sin() * d[1] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            if let (Feature::Circle, Surface::Circle { c, .. }) = (feature, spec.surface) {
+                let q = [k.sol.end.y[0] - c[0], k.sol.end.y[1] - c[1]];
+                let psi = k.sol.end.y[2];
+                spec.orient = if psi.cos() * -q[1] + psi.sin() * q[0] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            if let Feature::Vertex(_) = feature {
+                // Which side of the whisker the obstacle is on at the new vertex.
+                let inside = o.interior_point(t);
+                let psi = k.sol.end.y[2];
+                let rel = [
+                    inside[0] / self.l - k.sol.end.y[0],
+                    inside[1] / self.l - k.sol.end.y[1],
+                ];
+                spec.side = if -psi.sin() * rel[0] + psi.cos() * rel[1] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            spec.mu = o.friction;
+            let warm = Unknowns {
+                sigma: if at == WhiskerPoint::Tip {
+                    self.sigma_tip
+                } else {
+                    k.sol.x.sigma.min(self.sigma_tip - 1e-9)
+                },
+                ..k.sol.x
+            };
+            if let Ok(nk) = self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm) {
+                if nk.sol.normal > 0.0
+                    && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip)
+                {
+                    let ns = ContactState {
+                        obstacle: st.obstacle,
+                        feature,
+                        a: nk,
+                        b: nk,
+                        pending: None,
+                        det_sign: nk.sol.jac_det.signum(),
+                    };
+                    self.phase = Phase::Contact(ns);
+                    let eps = 1.0 - nk.q[Q_SIGMA];
+                    // Basis change carrying (u, u̇); then swap the quasi-static field.
+                    let jump = QsJump {
+                        du: u_old,
+                        dv: ud_old,
+                    };
+                    self.change_basis(feature.condition(), eps, &jump);
+                    let (u_new, ud_new) = self.knot_qs(&nk);
+                    self.add_jump_on_current(&QsJump {
+                        du: u_new.scaled(-1.0),
+                        dv: ud_new.scaled(-1.0),
+                    });
+                    self.events |= ev;
+                    self.schedule_next_knot(scene);
+                    return;
+                }
+            }
+        }
+        // Free.
+        if ev == event::ROLL || ev == event::SLIDE {
+            ev = event::SNAP;
+        }
+        self.release(scene, t, &u_old, &ud_old, ev);
+    }
+
+    fn release(&mut self, scene: &Scene, t: f64, u_old: &QsProfile, ud_old: &QsProfile, ev: u32) {
+        // After a detachment the whisker leaves the surface with zero force: it touches it at
+        // this instant without penetrating, so that obstacle waits until it is cleared.
+        let ignore = match (&self.phase, ev) {
+            (Phase::Contact(st), event::DETACH) => Some(st.obstacle),
+            _ => None,
+        };
+        self.released = match &self.phase {
+            Phase::Contact(st) => Some((st.obstacle, unknowns_of(&hermite(&st.a, &st.b, t).v))),
+            Phase::Free { .. } => None,
+        };
+        self.phase = Phase::Free {
+            next_check: t,
+            last_clear: t,
+            ignore,
+        };
+        self.second = false;
+        self.change_basis(
+            TipCondition::Free,
+            1.0 - self.sigma_tip,
+            &QsJump {
+                du: *u_old,
+                dv: *ud_old,
+            },
+        );
+        self.events |= ev;
+        // If the rest shape now penetrates something, contact is found at once (the search
+        // starts at t).
+        let _ = scene;
+    }
+
+    fn fail(&mut self, scene: &Scene, t: f64, e: StaticsError) {
+        if self.diagnostics.len() < self.diagnostics.capacity() {
+            self.diagnostics.push(Diagnostic { t, error: e });
+        }
+        self.flags |= flag::SOLVE_FAILED;
+        let (u, ud) = match &self.phase {
+            Phase::Contact(st) => {
+                let ip = hermite(&st.a, &st.b, t);
+                (self.qs_profiles(&ip.v, &ip.d).0, self.knot_qs(&st.a).1)
+            }
+            Phase::Free { .. } => (QsProfile::default(), QsProfile::default()),
+        };
+        if matches!(self.phase, Phase::Contact(_)) {
+            self.release(scene, t, &u, &ud, event::SNAP);
+        } else {
+            // A failed first solve: stay free, but do not retry before the whisker moves on.
+            self.phase = Phase::Free {
+                next_check: t + self.params.dt,
+                last_clear: t,
+                ignore: None,
+            };
+        }
+    }
+
+    // ---- output -------------------------------------------------------------------------
+
+    fn sample(&mut self, scene: &Scene, t: f64, out: &mut WhiskerSample) {
+        let b = self.base_state(scene, t);
+        let (kd, kdd) = dynamic_curvature(&self.basis, &self.state, self.l);
+        let mut s = WhiskerSample {
+            base_angle_rad: b.angle,
+            base_position_m: b.position,
+            events: self.events,
+            ..Default::default()
+        };
+        match &self.phase {
+            Phase::Free { .. } => {
+                s.kappa_qs_per_m = 0.0;
+                s.kappa_per_m = kd;
+                s.dkappa_per_m_s = kdd;
+            }
+            Phase::Contact(st) => {
+                let ip: Interp = hermite(&st.a, &st.b, t);
+                let kq = -ip.v[Q_M0] / self.l;
+                s.kappa_qs_per_m = kq;
+                s.kappa_per_m = kq + kd;
+                s.dkappa_per_m_s = -ip.d[Q_M0] / self.l + kdd;
+                s.phase = if st.feature.condition() == TipCondition::Clamped {
+                    PhaseKind::Sliding
+                } else {
+                    PhaseKind::Rolling
+                };
+                s.contact_s = 1.0 - ip.v[Q_SIGMA].clamp(0.0, self.sigma_tip);
+                s.contact_point_m = [ip.v[Q_X] * self.l, ip.v[Q_Y] * self.l];
+                let ei = self.setup.whisker.ei_base_n_m2();
+                let fscale = ei / (self.l * self.l);
+                s.force_n = [ip.v[Q_FX] * fscale, ip.v[Q_FY] * fscale];
+                s.obstacle = st.obstacle;
+                if self.second {
+                    self.flags |= flag::SECOND_CONTACT;
+                }
+            }
+        }
+        s.moment_nm = self.setup.whisker.ei_base_n_m2() * s.kappa_per_m;
+        s.flags = self.flags;
+        self.flags &= !(flag::SECOND_CONTACT
+            | flag::LARGE_DEFLECTION
+            | flag::OUTSIDE_TABLE
+            | flag::SOLVE_FAILED);
+        *out = s;
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Action {
+    None,
+    Kink(f64),
+    Contact(usize, Touch),
+    Knot,
+}
+
+fn copy_basis(src: &ModeBasis, dst: &mut ModeBasis) {
+    dst.condition = src.condition;
+    dst.eps = src.eps;
+    dst.kappa.clear();
+    dst.kappa.extend_from_slice(&src.kappa);
+    dst.at_eps.clear();
+    dst.at_eps.extend_from_slice(&src.at_eps);
+    dst.at_base.clear();
+    dst.at_base.extend_from_slice(&src.at_base);
+}
+
+/// The static shape with a clamped base and two conditions (component, value) at ε.
+fn shape(eps: f64, at_eps: [(usize, f64); 2]) -> StaticShape {
+    StaticShape::from_conditions([
+        Condition {
+            s: 1.0,
+            which: 0,
+            value: 0.0,
+        },
+        Condition {
+            s: 1.0,
+            which: 1,
+            value: 0.0,
+        },
+        Condition {
+            s: eps,
+            which: at_eps[0].0,
+            value: at_eps[0].1,
+        },
+        Condition {
+            s: eps,
+            which: at_eps[1].0,
+            value: at_eps[1].1,
+        },
+    ])
+    .expect("static shapes are determined for 0 < ε < 1")
+}
+
+/// A surface moved by `v` (reduced).
+fn translated(s: Surface, v: V2) -> Surface {
+    match s {
+        Surface::Point { p } => Surface::Point {
+            p: [p[0] + v[0], p[1] + v[1]],
+        },
+        Surface::Line { p, d, n } => Surface::Line {
+            p: [p[0] + v[0], p[1] + v[1]],
+            d,
+            n,
+        },
+        Surface::Circle { c, r } => Surface::Circle {
+            c: [c[0] + v[0], c[1] + v[1]],
+            r,
+        },
+    }
+}
+
+fn unknowns_of(v: &[f64; NQ]) -> Unknowns {
+    Unknowns {
+        m0: v[Q_M0],
+        force: [v[Q_FX], v[Q_FY]],
+        sigma: v[Q_SIGMA],
+    }
+}
+
+/// Linear extrapolation of a knot's unknowns to time t (predictor of the continuation).
+fn extrapolate(k: &Knot, t: f64) -> Unknowns {
+    let dt = t - k.t;
+    Unknowns {
+        m0: k.q[Q_M0] + dt * k.qd[Q_M0],
+        force: [k.q[Q_FX] + dt * k.qd[Q_FX], k.q[Q_FY] + dt * k.qd[Q_FY]],
+        sigma: k.q[Q_SIGMA] + dt * k.qd[Q_SIGMA],
+    }
+}
+
+/// Friction law at first touch: slide in the direction of the frictionless slip rate, or
+/// stick if the contact does not slip.
+fn slide_or_stick(k: &Knot, mu: f64) -> Friction {
+    if mu == 0.0 {
+        return Friction::Slide { dir: 1.0 };
+    }
+    let r = k.rates.slip;
+    if r.abs() < 1e-6 {
+        stick_anchor(k)
+    } else {
+        Friction::Slide { dir: r.signum() }
+    }
+}
+
+fn stick_anchor(k: &Knot) -> Friction {
+    stick_anchor_for(k, &k.spec)
+}
+
+fn stick_anchor_for(k: &Knot, spec: &ContactSpec) -> Friction {
+    match spec.surface {
+        Surface::Circle { .. } => Friction::Stick {
+            anchor: k.sol.beta,
+            sigma: k.sol.x.sigma,
+        },
+        _ => Friction::Stick {
+            anchor: k.sol.slip,
+            sigma: k.sol.x.sigma,
+        },
+    }
+}

@@ -1,0 +1,167 @@
+//! The quasi-static track of a contact: equilibria solved at knots (every few physics steps,
+//! ahead of the dynamics) and cubic Hermite interpolation in between, with the rates from the
+//! solution's tangent at each knot. Between knots the interpolants' second derivatives are
+//! linear in time, which is exactly the "forcing linear over the step" of the propagator.
+
+use crate::model::statics::{Clamp, ContactSpec, Rates, Solution};
+
+/// Interpolated quantities.
+pub const NQ: usize = 8;
+/// Index of m₀ (base moment; κ_qs = −m₀/L).
+pub const Q_M0: usize = 0;
+/// Index of σ_c.
+pub const Q_SIGMA: usize = 1;
+/// Index of F_x, F_y (reduced).
+pub const Q_FX: usize = 2;
+/// Index of F_y.
+pub const Q_FY: usize = 3;
+/// Index of the contact point x, y (reduced).
+pub const Q_X: usize = 4;
+/// Index of the contact point y.
+pub const Q_Y: usize = 5;
+/// Index of the clamped-shape slope datum a = U'(ε) = −(ψ_c − ψ_rest(σ_c)).
+pub const Q_A: usize = 6;
+/// Index of the normal force N.
+pub const Q_N: usize = 7;
+
+/// One solved equilibrium with its rates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Knot {
+    /// Time [s].
+    pub t: f64,
+    /// The base at that time.
+    pub clamp: Clamp,
+    /// The contact at that time.
+    pub spec: ContactSpec,
+    /// The equilibrium.
+    pub sol: Solution,
+    /// Its rates.
+    pub rates: Rates,
+    /// Values of the interpolated quantities.
+    pub q: [f64; NQ],
+    /// Their time derivatives.
+    pub qd: [f64; NQ],
+}
+
+/// Value, first and second derivative of the cubic Hermite interpolant between two knots.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Interp {
+    /// Values.
+    pub v: [f64; NQ],
+    /// d/dt.
+    pub d: [f64; NQ],
+    /// d²/dt².
+    pub dd: [f64; NQ],
+}
+
+/// Interpolates between `a` and `b` at `t` (clamped into [a.t, b.t]).
+pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
+    let h = b.t - a.t;
+    let mut out = Interp::default();
+    if h <= 0.0 {
+        out.v = b.q;
+        out.d = b.qd;
+        return out;
+    }
+    let u = ((t - a.t) / h).clamp(0.0, 1.0);
+    let (u2, u3) = (u * u, u * u * u);
+    let (h00, h10, h01, h11) = (
+        2.0 * u3 - 3.0 * u2 + 1.0,
+        u3 - 2.0 * u2 + u,
+        -2.0 * u3 + 3.0 * u2,
+        u3 - u2,
+    );
+    let (d00, d10, d01, d11) = (
+        6.0 * u2 - 6.0 * u,
+        3.0 * u2 - 4.0 * u + 1.0,
+        -6.0 * u2 + 6.0 * u,
+        3.0 * u2 - 2.0 * u,
+    );
+    let (e00, e10, e01, e11) = (
+        12.0 * u - 6.0,
+        6.0 * u - 4.0,
+        -12.0 * u + 6.0,
+        6.0 * u - 2.0,
+    );
+    for i in 0..NQ {
+        let (p0, m0, p1, m1) = (a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h);
+        out.v[i] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
+        out.d[i] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h;
+        out.dd[i] = (e00 * p0 + e10 * m0 + e01 * p1 + e11 * m1) / (h * h);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_reproduces_cubics() {
+        // q(t) = 1 + 2t − t² + 0.5t³ on [0.1, 0.4].
+        let f = |t: f64| 1.0 + 2.0 * t - t * t + 0.5 * t * t * t;
+        let df = |t: f64| 2.0 - 2.0 * t + 1.5 * t * t;
+        let knot = |t: f64| {
+            let mut q = [0.0; NQ];
+            let mut qd = [0.0; NQ];
+            q[0] = f(t);
+            qd[0] = df(t);
+            (t, q, qd)
+        };
+        let (ta, qa, qda) = knot(0.1);
+        let (tb, qb, qdb) = knot(0.4);
+        let dummy = crate::model::statics::solve_runtime(
+            &Clamp {
+                base: [0.0, 0.0],
+                angle: 0.0,
+                curvature: 0.0,
+                sigma_tip: 0.95,
+            },
+            &ContactSpec {
+                surface: crate::model::statics::Surface::Point { p: [0.8, 0.0] },
+                at: crate::model::statics::WhiskerPoint::Interior,
+                mu: 0.0,
+                friction: crate::model::statics::Friction::Slide { dir: 1.0 },
+                side: 1.0,
+                orient: 1.0,
+            },
+            crate::model::statics::Unknowns {
+                sigma: 0.8,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mk = |t, q, qd| Knot {
+            t,
+            clamp: Clamp {
+                base: [0.0, 0.0],
+                angle: 0.0,
+                curvature: 0.0,
+                sigma_tip: 0.95,
+            },
+            spec: dummy_spec(),
+            sol: dummy,
+            rates: Rates::default(),
+            q,
+            qd,
+        };
+        let (a, b) = (mk(ta, qa, qda), mk(tb, qb, qdb));
+        for t in [0.1, 0.2, 0.33, 0.4] {
+            let i = hermite(&a, &b, t);
+            assert!((i.v[0] - f(t)).abs() < 1e-14);
+            assert!((i.d[0] - df(t)).abs() < 1e-13);
+            assert!((i.dd[0] - (-2.0 + 3.0 * t)).abs() < 1e-12);
+        }
+    }
+
+    fn dummy_spec() -> ContactSpec {
+        ContactSpec {
+            surface: crate::model::statics::Surface::Point { p: [0.8, 0.0] },
+            at: crate::model::statics::WhiskerPoint::Interior,
+            mu: 0.0,
+            friction: crate::model::statics::Friction::Slide { dir: 1.0 },
+            side: 1.0,
+            orient: 1.0,
+        }
+    }
+}
