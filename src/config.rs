@@ -96,11 +96,15 @@ pub struct SimulationConfig {
     pub clock: ClockKind,
     /// Simulated duration [s]; absent = until stopped.
     pub duration_s: Option<f64>,
-    /// Physics steps between two quasi-static solves while in contact (interpolated between).
+    /// Largest number of physics steps between two quasi-static solves in contact (the interval
+    /// adapts below it to keep the interpolation accurate).
     pub statics_interval_ticks: u32,
     /// Drift of the contact position ε (in units of the cone length) after which the modes are
     /// re-projected on the basis at the new ε.
     pub drift_tolerance: f64,
+    /// Error bound of the quasi-static interpolation's step control (the linear predictor's
+    /// error between two solves, relative to the base moment).
+    pub statics_tolerance: f64,
 }
 
 impl Default for SimulationConfig {
@@ -111,8 +115,9 @@ impl Default for SimulationConfig {
             modes: 8,
             clock: ClockKind::Realtime,
             duration_s: None,
-            statics_interval_ticks: 20,
+            statics_interval_ticks: 200,
             drift_tolerance: 0.002,
+            statics_tolerance: 1e-3,
         }
     }
 }

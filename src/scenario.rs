@@ -122,11 +122,22 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             format!("{} must lie in (0, 0.5)", sim.drift_tolerance),
         ));
     }
+    if !(sim.statics_tolerance.is_finite()
+        && sim.statics_tolerance > 0.0
+        && sim.statics_tolerance <= 0.1)
+    {
+        return Err(invalid(
+            origin,
+            "simulation.statics_tolerance",
+            format!("{} must lie in (0, 0.1]", sim.statics_tolerance),
+        ));
+    }
     let params = SimParams {
         dt: 1.0 / sim.physics_rate_hz as f64,
         modes: sim.modes,
         statics_interval: sim.statics_interval_ticks,
         drift_tolerance: sim.drift_tolerance,
+        statics_tolerance: sim.statics_tolerance,
     };
 
     // Whiskers.

@@ -309,9 +309,11 @@ impl Drive {
                 }
             }
             Self::Sinusoid { .. } => {
-                let r = self.state(0.0).rate;
-                if inside(0.0) && r != 0.0 {
-                    f(0.0, r);
+                if inside(0.0) {
+                    let r = self.state(0.0).rate;
+                    if r != 0.0 {
+                        f(0.0, r);
+                    }
                 }
             }
             Self::Trajectory(tr) => {
@@ -402,6 +404,17 @@ impl BaseMotion {
     /// Motion of the point with base-frame offset `offset` [m] at time `t` (exact for a constant
     /// twist: the base moves on a circle or a line).
     pub fn point(&self, offset: [f64; 2], t: f64) -> PointMotion {
+        if self.linear == [0.0, 0.0] && self.angular == 0.0 {
+            let (s, c) = self.heading.sin_cos();
+            return PointMotion {
+                position: [
+                    self.position[0] + c * offset[0] - s * offset[1],
+                    self.position[1] + s * offset[0] + c * offset[1],
+                ],
+                heading: self.heading,
+                ..Default::default()
+            };
+        }
         let tau = t - self.t_ref;
         let w = self.angular;
         let h = self.heading + w * tau;

@@ -74,10 +74,13 @@ pub struct SimParams {
     pub dt: f64,
     /// Modes per whisker.
     pub modes: usize,
-    /// Physics steps between quasi-static solves in contact.
+    /// Largest number of physics steps between quasi-static solves in contact (adaptive below).
     pub statics_interval: u32,
     /// ε drift that triggers a re-projection on the modes at the new ε.
     pub drift_tolerance: f64,
+    /// Bound on the linear predictor's error between knots, relative to the base moment; the
+    /// knot interval adapts to it.
+    pub statics_tolerance: f64,
 }
 
 impl Default for SimParams {
@@ -85,8 +88,9 @@ impl Default for SimParams {
         Self {
             dt: 5e-5,
             modes: 8,
-            statics_interval: 20,
+            statics_interval: 200,
             drift_tolerance: 0.002,
+            statics_tolerance: 1e-3,
         }
     }
 }
@@ -324,6 +328,8 @@ struct ContactState {
     pending: Option<usize>,
     /// Sign of det J along the current branch.
     det_sign: f64,
+    /// Steps to the next knot (adapted to the curvature of the path).
+    interval: u32,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -383,9 +389,23 @@ pub struct WhiskerSim {
     t_now: f64,
     started: bool,
     second: bool,
+    /// f1 of the previous step is the forcing at this step's start (nothing changed since).
+    f_valid: bool,
+    /// The last base state computed, with its time (the scene does not change within a step).
+    base_cache: std::cell::Cell<Option<(f64, BaseState)>>,
+    /// Base point of a base at rest, with the pose it was computed for.
+    static_base: std::cell::Cell<Option<StaticBase>>,
+    /// The last interpolation of the track, keyed by (t, t_a, t_b).
+    interp_cache: std::cell::Cell<Option<InterpCache>>,
     /// The equilibrium the whisker was released from (a landing starts from it).
     released: Option<(usize, Unknowns)>,
 }
+
+/// Base point of a base at rest, keyed by the pose (position [m], angle [rad]) it was computed for.
+type StaticBase = (([f64; 2], f64), V2);
+
+/// A track interpolation keyed by (t, t_a, t_b) [s].
+type InterpCache = ((f64, f64, f64), Interp);
 
 /// Kinematics of the base at one instant.
 #[derive(Debug, Clone, Copy)]
@@ -439,6 +459,10 @@ impl WhiskerSim {
             t_now: 0.0,
             started: false,
             second: false,
+            f_valid: false,
+            base_cache: std::cell::Cell::new(None),
+            static_base: std::cell::Cell::new(None),
+            interp_cache: std::cell::Cell::new(None),
             released: None,
             bank,
             free,
@@ -508,16 +532,58 @@ impl WhiskerSim {
     }
 
     fn base_state(&self, scene: &Scene, t: f64) -> BaseState {
-        let p = scene.base.point(self.setup.base_offset_m, t);
+        if let Some((tc, b)) = self.base_cache.get() {
+            if tc == t {
+                return b;
+            }
+        }
+        let p = if scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0 {
+            // A base at rest: the whisker's base point is fixed (cached with its pose).
+            match self.static_base.get() {
+                Some((pose, pos)) if pose == (scene.base.position, scene.base.heading) => {
+                    crate::model::drive::PointMotion {
+                        position: pos,
+                        heading: scene.base.heading,
+                        ..Default::default()
+                    }
+                }
+                _ => {
+                    let p = scene.base.point(self.setup.base_offset_m, t);
+                    self.static_base.set(Some((
+                        (scene.base.position, scene.base.heading),
+                        p.position,
+                    )));
+                    p
+                }
+            }
+        } else {
+            scene.base.point(self.setup.base_offset_m, t)
+        };
         let d = scene.drive.state(t);
-        BaseState {
+        let b = BaseState {
             position: p.position,
             velocity: p.velocity,
             accel: p.accel,
             angle: p.heading + self.setup.rest_angle_rad + d.angle,
             rate: p.heading_rate + d.rate,
             angular_accel: d.accel,
+        };
+        self.base_cache.set(Some((t, b)));
+        b
+    }
+
+    /// The track interpolated at t (cached: the forcing, the outputs and the drift check of a
+    /// step all read it at the step's end).
+    fn interp(&self, st: &ContactState, t: f64) -> Interp {
+        let key = (t, st.a.t, st.b.t);
+        if let Some((k, ip)) = self.interp_cache.get() {
+            if k == key {
+                return ip;
+            }
         }
+        let ip = hermite(&st.a, &st.b, t);
+        self.interp_cache.set(Some((key, ip)));
+        ip
     }
 
     fn clamp_at(&self, b: &BaseState) -> Clamp {
@@ -658,6 +724,7 @@ impl WhiskerSim {
         std::mem::swap(&mut self.state, &mut self.scratch);
         std::mem::swap(&mut self.basis, &mut self.next_basis);
         self.finish_basis();
+        self.f_valid = false;
     }
 
     // ---- quasi-static field ----------------------------------------------------------------
@@ -856,6 +923,8 @@ impl WhiskerSim {
     /// `t1` into `out`. No allocation.
     pub fn step(&mut self, scene: &Scene, t0: f64, t1: f64, out: &mut WhiskerSample) {
         self.events = 0;
+        // The scene is fixed within a step, not across steps (commands may change it).
+        self.base_cache.set(None);
         if !self.started {
             // The drive and the base's twist start at t = 0 from rest: a velocity jump.
             self.started = true;
@@ -921,8 +990,13 @@ impl WhiskerSim {
         if h <= 0.0 {
             return;
         }
-        self.forcing(scene, ta, true);
+        if self.f_valid {
+            std::mem::swap(&mut self.f0, &mut self.f1);
+        } else {
+            self.forcing(scene, ta, true);
+        }
         self.forcing(scene, tb, false);
+        self.f_valid = true;
         let n = self.basis.len();
         if (h - self.params.dt).abs() <= 1e-12 * self.params.dt {
             self.propagator.step(&mut self.state, &self.f0, &self.f1);
@@ -939,12 +1013,16 @@ impl WhiskerSim {
     /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
     fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
         let b = self.base_state(scene, t);
-        let (s, c) = b.angle.sin_cos();
-        let a_perp = (-s * b.accel[0] + c * b.accel[1]) / self.l;
+        let a_perp = if b.accel == [0.0, 0.0] {
+            0.0
+        } else {
+            let (s, c) = b.angle.sin_cos();
+            (-s * b.accel[0] + c * b.accel[1]) / self.l
+        };
         let theta_dd = b.angular_accel;
         let (mut ddd, mut add) = (0.0, 0.0);
         if let Phase::Contact(st) = &self.phase {
-            let ip = hermite(&st.a, &st.b, t);
+            let ip = self.interp(st, t);
             let m1_d = self.proj.phi_d.tuple(1.0).m;
             let m1_a = self.proj.phi_a.tuple(1.0).m;
             let clamped = self.basis.condition == TipCondition::Clamped;
@@ -964,6 +1042,8 @@ impl WhiskerSim {
     /// A jump `dr` of the drive rate at t: the frame's impulse, and in contact the jump of the
     /// quasi-static velocity (the track restarts at t).
     fn apply_kink(&mut self, scene: &Scene, t: f64, dr: f64) {
+        self.f_valid = false;
+        self.interp_cache.set(None);
         for i in 0..self.basis.len() {
             self.state.qd[i] -= dr * self.proj.rotation[i];
         }
@@ -1546,6 +1626,7 @@ impl WhiskerSim {
             b: k,
             pending: None,
             det_sign: k.sol.jac_det.signum(),
+            interval: 4,
         };
         self.phase = Phase::Contact(st);
         let eps = 1.0 - k.q[Q_SIGMA];
@@ -1621,16 +1702,32 @@ impl WhiskerSim {
             return;
         };
         let dt = self.params.dt;
-        let interval = self.params.statics_interval.max(1) as f64 * dt;
-        // Next knot on the global grid of multiples of the interval (deterministic placement).
+        // The next knot lies `interval` steps ahead on the step grid (deterministic placement).
         let ta = st.a.t;
-        let mut tb = ((ta / interval).floor() + 1.0) * interval;
-        if tb - ta < 1e-9 * interval {
-            tb += interval;
-        }
+        let grid = (ta / dt + 1e-9).floor();
+        let tb = (grid + st.interval.max(1) as f64) * dt;
         let warm = extrapolate(&st.a, tb);
+        self.f_valid = false;
+        self.interp_cache.set(None);
         match self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tb, warm) {
             Ok(kb) => {
+                // Step-size control: the error of the linear predictor measures how curved the
+                // path is; the cubic Hermite interpolant between knots is far more accurate than
+                // it. Grow the interval while it stays below `statics_tolerance` relative to the
+                // base moment (and absolute in ε), shrink it above.
+                let h = tb - ta;
+                let m_scale = kb.q[Q_M0].abs().max(0.01 * self.l);
+                let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
+                let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
+                let e = e_m.max(e_s) / self.params.statics_tolerance;
+                let max = self.params.statics_interval.max(1);
+                st.interval = if e < 0.125 {
+                    (st.interval * 2).min(max)
+                } else if e > 1.0 {
+                    (st.interval / 2).max(1)
+                } else {
+                    st.interval
+                };
                 st.b = kb;
                 st.pending = None;
                 self.phase = Phase::Contact(st);
@@ -1647,6 +1744,7 @@ impl WhiskerSim {
 
     /// Finds the first event between the knots a and b, moves b there and marks it pending.
     fn check_events(&mut self, scene: &Scene) {
+        self.interp_cache.set(None);
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
@@ -1803,6 +1901,8 @@ impl WhiskerSim {
 
     /// Called when the dynamics reach knot b: apply a pending event or move on.
     fn advance_track(&mut self, scene: &Scene) {
+        self.f_valid = false;
+        self.interp_cache.set(None);
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
@@ -1823,7 +1923,7 @@ impl WhiskerSim {
         if self.basis.condition == TipCondition::Free {
             return;
         }
-        let ip = hermite(&st.a, &st.b, t);
+        let ip = self.interp(st, t);
         let eps = 1.0 - ip.v[Q_SIGMA];
         if (eps - self.basis.eps).abs() > self.params.drift_tolerance {
             let cond = self.basis.condition;
@@ -1834,6 +1934,8 @@ impl WhiskerSim {
 
     /// Applies the transition flagged by event function `e` at knot `k`.
     fn transition(&mut self, scene: &Scene, e: usize, k: Knot) {
+        self.f_valid = false;
+        self.interp_cache.set(None);
         let Phase::Contact(st) = self.phase else {
             return;
         };
@@ -1980,7 +2082,7 @@ impl WhiskerSim {
             };
             if let Ok(nk) = self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm) {
                 if nk.sol.normal > 0.0
-                    && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip)
+                    && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip + 1e-9)
                 {
                     let ns = ContactState {
                         obstacle: st.obstacle,
@@ -1989,6 +2091,7 @@ impl WhiskerSim {
                         b: nk,
                         pending: None,
                         det_sign: nk.sol.jac_det.signum(),
+                        interval: 4,
                     };
                     self.phase = Phase::Contact(ns);
                     let eps = 1.0 - nk.q[Q_SIGMA];
@@ -2089,7 +2192,7 @@ impl WhiskerSim {
                 s.dkappa_per_m_s = kdd;
             }
             Phase::Contact(st) => {
-                let ip: Interp = hermite(&st.a, &st.b, t);
+                let ip: Interp = self.interp(st, t);
                 let kq = -ip.v[Q_M0] / self.l;
                 s.kappa_qs_per_m = kq;
                 s.kappa_per_m = kq + kd;

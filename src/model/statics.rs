@@ -638,17 +638,48 @@ pub fn solve(
                 dim: n,
             });
         }
-        // Damping: limit σ_c steps to stay on the whisker.
+        // A step this small leaves a quadratic remainder far below the tolerance: take it and
+        // update the end state by its linearization instead of integrating once more.
+        if matches!(integ, Integrator::Fixed(_)) && small_step(n, &x, &dx, clamp) {
+            let mut xn = x;
+            xn.m0 += dx[0];
+            xn.force[0] += dx[1];
+            xn.force[1] += dx[2];
+            let ds = if n == 4 { dx[3] } else { 0.0 };
+            xn.sigma += ds;
+            let mut en = e;
+            for c in 0..4 {
+                en.y[c] += e.sens[c][0] * dx[0]
+                    + e.sens[c][1] * dx[1]
+                    + e.sens[c][2] * dx[2]
+                    + e.slope[c] * ds;
+            }
+            let l2 = residuals(spec, clamp, &xn, &en);
+            return Ok(Solution {
+                x: xn,
+                end: en,
+                normal: l2.normal,
+                tangential: l2.tangential,
+                slip: l2.slip,
+                beta: l2.beta,
+                jac_det: det,
+                jac: lin.j,
+                dim: n,
+            });
+        }
+        // Damping: σ_c moves by at most 0.02 per iteration (solutions are continued from
+        // nearby ones; larger steps jump branches) and stays on the whisker.
         let mut lambda = 1.0;
         if n == 4 {
-            let target = x.sigma + dx[3];
+            lambda = (0.02 / dx[3].abs()).min(1.0);
+            let target = x.sigma + lambda * dx[3];
             if target <= 0.0 || target >= clamp.sigma_tip + 1e-9 {
                 let room = if dx[3] > 0.0 {
                     clamp.sigma_tip - x.sigma
                 } else {
                     x.sigma
                 };
-                lambda = (0.5 * room / dx[3].abs()).min(1.0);
+                lambda = lambda.min(0.5 * room / dx[3].abs());
             }
         }
         x.m0 += lambda * dx[0];
@@ -671,6 +702,20 @@ pub fn solve(
         residual: (0..lin.dim).map(|i| lin.r[i].abs()).fold(0.0, f64::max),
         iterations: max_iter,
     })
+}
+
+/// Whether a Newton step is small enough to be taken without checking it: its quadratic
+/// remainder (~ step²) lies below 1e-10 of the load and 1e-10 in σ_c — below the run-time
+/// integrator's own error (1e-7).
+fn small_step(n: usize, x: &Unknowns, dx: &[f64; 4], clamp: &Clamp) -> bool {
+    let load = x.force[0].hypot(x.force[1]).max(x.m0.abs());
+    if load == 0.0 {
+        return false;
+    }
+    let rel = dx[0].abs().max(dx[1].abs()).max(dx[2].abs()) / load;
+    let ds = if n == 4 { dx[3].abs() } else { 0.0 };
+    let target = x.sigma + if n == 4 { dx[3] } else { 0.0 };
+    rel < 1e-5 && ds < 1e-5 && (n == 3 || (target > 0.0 && target <= clamp.sigma_tip + 1e-9))
 }
 
 /// Time derivatives along the solution path.

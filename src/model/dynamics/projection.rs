@@ -91,6 +91,12 @@ fn taylor_step(kappa: f64, s0: f64, t0: ShapeTuple, h: f64) -> ShapeTuple {
     v[3] = t0.d3v(s0) / 6.0;
     m[0] = t0.m;
     m[1] = t0.w;
+    // Stop once two successive terms are negligible at this step.
+    let scale_v = t0.v.abs() + (t0.dv * h).abs() + 1e-300;
+    let scale_m = t0.m.abs() + (t0.w * h).abs() + 1e-300;
+    let mut hn = h * h * h * h;
+    let mut terms = TAYLOR_TERMS + 4;
+    let mut quiet = 0;
     for n in 0..TAYLOR_TERMS {
         let mut acc = 0.0;
         for (j, qj) in q.iter().enumerate().take(n.min(2) + 1) {
@@ -103,17 +109,29 @@ fn taylor_step(kappa: f64, s0: f64, t0: ShapeTuple, h: f64) -> ShapeTuple {
             rhs -= pj * (idx as f64 * (idx as f64 - 1.0)) * v[idx];
         }
         v[n + 4] = rhs / (p[0] * ((n + 4) * (n + 3)) as f64);
+        if (v[n + 4] * hn).abs() < 1e-17 * scale_v
+            && (m[n + 2] * hn / (h * h)).abs() < 1e-17 * scale_m
+        {
+            quiet += 1;
+            if quiet == 2 {
+                terms = n + 5;
+                break;
+            }
+        } else {
+            quiet = 0;
+        }
+        hn *= h;
     }
     // Horner sums of V, V', M, W.
     let (mut val, mut dval) = (0.0, 0.0);
-    for n in (0..TAYLOR_TERMS + 4).rev() {
+    for n in (0..terms).rev() {
         val = val * h + v[n];
         if n >= 1 {
             dval = dval * h + n as f64 * v[n];
         }
     }
     let (mut mm, mut ww) = (0.0, 0.0);
-    for n in (0..TAYLOR_TERMS + 2).rev() {
+    for n in (0..(terms - 2).min(TAYLOR_TERMS + 2)).rev() {
         mm = mm * h + m[n];
         if n >= 1 {
             ww = ww * h + n as f64 * m[n];

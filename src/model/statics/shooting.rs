@@ -63,9 +63,12 @@ fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
     let inv_s4 = 1.0 / (s * s * s * s);
     let (sp, cp) = z[2].sin_cos();
     let (fx, fy) = (shot.force[0], shot.force[1]);
-    let phi = z[16];
-    let cphi = phi.cos();
-    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+    let c_int = if shot.curvature == 0.0 {
+        0.0
+    } else {
+        let cphi = z[16].cos();
+        2.0 * shot.curvature * cphi * cphi * cphi
+    };
     let mut d = [0.0; 17];
     d[0] = cp;
     d[1] = sp;

@@ -1,0 +1,155 @@
+//! One whisker-step of the whole pipeline (drive, contact, quasi-static track, modal dynamics,
+//! outputs) at 20 kHz with 8 modes, amortized over a stretch of steps in each phase: free in
+//! air, rolling on a pole, sliding along a wall. The quasi-static solves in contact happen every
+//! `statics_interval` steps and are included in the average.
+
+use std::hint::black_box;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use whisker_emu::model::contact::Obstacle;
+use whisker_emu::model::drive::{BaseMotion, Drive};
+use whisker_emu::model::simulation::{
+    ModeBank, PhaseKind, Scene, SimParams, WhiskerSample, WhiskerSetup, WhiskerSim,
+};
+use whisker_emu::model::whisker::{Whisker, WhiskerParams};
+
+fn c1() -> Whisker {
+    Whisker::new(WhiskerParams {
+        length_m: 28.5e-3,
+        base_radius_m: 36.5e-6,
+        tip_radius_m: 1.8e-6,
+        youngs_modulus_pa: 3e9,
+        density_kg_m3: 1140.0,
+        damping_ratio: 0.1,
+    })
+    .unwrap()
+}
+
+/// A simulation advanced to the first step of `phase`, and the scene.
+fn prepared(
+    scene: &Scene,
+    rest_deg: f64,
+    phase: PhaseKind,
+    statics_interval: u32,
+) -> (WhiskerSim, u64, SimParams) {
+    let params = SimParams {
+        modes: 8,
+        statics_interval,
+        ..Default::default()
+    };
+    let bank = Arc::new(ModeBank::new(&[c1().s_tip()], 8).unwrap());
+    let setup = WhiskerSetup {
+        name: "C1".into(),
+        whisker: c1(),
+        base_offset_m: [0.0, 0.0],
+        rest_angle_rad: rest_deg.to_radians(),
+        curvature_per_m: 0.0,
+        plane_height_m: 0.0,
+    };
+    let mut sim = WhiskerSim::new(setup, params, bank);
+    let mut s = WhiskerSample::default();
+    let mut k = 0u64;
+    loop {
+        sim.step(
+            scene,
+            k as f64 * params.dt,
+            (k + 1) as f64 * params.dt,
+            &mut s,
+        );
+        k += 1;
+        if s.phase == phase && (phase == PhaseKind::Free || k > 200) {
+            break;
+        }
+        assert!(k < 400_000, "phase {phase:?} not reached");
+    }
+    (sim, k, params)
+}
+
+fn bench_phase(
+    c: &mut Criterion,
+    name: &str,
+    scene: Scene,
+    rest_deg: f64,
+    phase: PhaseKind,
+    stretch: u64,
+) {
+    let (sim0, k0, params) = prepared(&scene, rest_deg, phase, 200);
+    c.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            let mut done = 0u64;
+            let mut s = WhiskerSample::default();
+            while done < iters {
+                let mut sim = sim0.clone();
+                let n = stretch.min(iters - done);
+                let start = Instant::now();
+                for k in k0..k0 + n {
+                    sim.step(
+                        &scene,
+                        k as f64 * params.dt,
+                        (k + 1) as f64 * params.dt,
+                        &mut s,
+                    );
+                }
+                total += start.elapsed();
+                black_box(&s);
+                assert_eq!(s.phase, phase, "left the phase during the stretch");
+                done += n;
+            }
+            total
+        })
+    });
+}
+
+fn phases(c: &mut Criterion) {
+    let at_rest = BaseMotion::at_rest([0.0, 0.0], 0.0);
+    // Free: whisking at 8 Hz in air.
+    let air = Scene {
+        obstacles: vec![],
+        drive: Drive::Sinusoid {
+            frequency_hz: 8.0,
+            amplitude: 30f64.to_radians(),
+            offset: 0.0,
+            phase: 0.0,
+        },
+        base: at_rest,
+    };
+    bench_phase(c, "whisker_step/free", air, 60.0, PhaseKind::Free, 4000);
+    // Rolling: turning at 100°/s against a pole.
+    let pole = Scene {
+        obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+        drive: Drive::Constant {
+            rate: 100f64.to_radians(),
+        },
+        base: at_rest,
+    };
+    bench_phase(
+        c,
+        "whisker_step/rolling",
+        pole,
+        75.0,
+        PhaseKind::Rolling,
+        2000,
+    );
+    // Sliding: turning at 100°/s with the tip region along a wall.
+    let wall = Scene {
+        obstacles: vec![Obstacle::wall([0.0, 22e-3], [0.0, -1.0], 0.3).unwrap()],
+        drive: Drive::Constant {
+            rate: 100f64.to_radians(),
+        },
+        base: at_rest,
+    };
+    bench_phase(
+        c,
+        "whisker_step/sliding",
+        wall,
+        48.0,
+        PhaseKind::Sliding,
+        2000,
+    );
+}
+
+criterion_group!(benches, phases);
+criterion_main!(benches);
