@@ -11,7 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use whisker_emu::model::contact::Obstacle;
 use whisker_emu::model::drive::{BaseMotion, Drive};
 use whisker_emu::model::simulation::{
-    ModeBank, PhaseKind, Scene, SimParams, WhiskerSample, WhiskerSetup, WhiskerSim,
+    ModeBank, PhaseKind, Scene, SimParams, Tick, WhiskerSample, WhiskerSetup, WhiskerSim,
 };
 use whisker_emu::model::whisker::{Whisker, WhiskerParams};
 
@@ -54,8 +54,7 @@ fn prepared(
     loop {
         sim.step(
             scene,
-            k as f64 * params.dt,
-            (k + 1) as f64 * params.dt,
+            &Tick::new(scene, k as f64 * params.dt, (k + 1) as f64 * params.dt),
             &mut s,
         );
         k += 1;
@@ -88,8 +87,7 @@ fn bench_phase(
                 for k in k0..k0 + n {
                     sim.step(
                         &scene,
-                        k as f64 * params.dt,
-                        (k + 1) as f64 * params.dt,
+                        &Tick::new(&scene, k as f64 * params.dt, (k + 1) as f64 * params.dt),
                         &mut s,
                     );
                 }

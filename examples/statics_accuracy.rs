@@ -9,7 +9,7 @@ use std::time::Instant;
 use whisker_emu::model::contact::Obstacle;
 use whisker_emu::model::drive::{BaseMotion, Drive};
 use whisker_emu::model::simulation::{
-    ModeBank, PhaseKind, Scene, SimParams, WhiskerSample, WhiskerSetup, WhiskerSim,
+    ModeBank, PhaseKind, Scene, SimParams, Tick, WhiskerSample, WhiskerSetup, WhiskerSim,
 };
 use whisker_emu::model::whisker::{Whisker, WhiskerParams};
 
@@ -49,8 +49,7 @@ fn run(
         let t = Instant::now();
         sim.step(
             scene,
-            k as f64 * params.dt,
-            (k + 1) as f64 * params.dt,
+            &Tick::new(scene, k as f64 * params.dt, (k + 1) as f64 * params.dt),
             &mut s,
         );
         let el = t.elapsed().as_secs_f64();

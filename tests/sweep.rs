@@ -10,7 +10,7 @@ use whisker_emu::model::contact::Obstacle;
 use whisker_emu::model::drive::{BaseMotion, Drive};
 use whisker_emu::model::dynamics::events::shock;
 use whisker_emu::model::simulation::{
-    event, ModeBank, PhaseKind, Scene, SimParams, WhiskerSample, WhiskerSetup, WhiskerSim,
+    event, ModeBank, PhaseKind, Scene, SimParams, Tick, WhiskerSample, WhiskerSetup, WhiskerSim,
 };
 use whisker_emu::model::whisker::Whisker;
 use whisker_emu::scenario::{build, Origin};
@@ -56,7 +56,7 @@ fn run(
     let steps = (until / params.dt).round() as usize;
     for k in 0..steps {
         let (t0, t1) = (k as f64 * params.dt, (k + 1) as f64 * params.dt);
-        sim.step(scene, t0, t1, &mut s);
+        sim.step(scene, &Tick::new(scene, t0, t1), &mut s);
         if t1 >= from - 1e-12 {
             out.push((t1, s));
         }
@@ -411,4 +411,63 @@ fn the_same_configuration_gives_bit_identical_output() {
     assert!(outs[0].len() > 10_000);
     assert!(outs[0] == outs[1], "two runs differ");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The quasi-static track is solved at adaptive knots and interpolated between them; a full
+/// solve at every step must give the same signal. Regression: a contact whose first-order slip
+/// vanishes at touch once read its sliding direction one knot interval ahead, so the friction
+/// law (and the moment, by 13 %) depended on the knot spacing.
+#[test]
+fn adaptive_statics_knots_match_a_solve_at_every_step() {
+    let c1 = Whisker::new(whisker_emu::model::whisker::WhiskerParams {
+        length_m: 28.5e-3,
+        base_radius_m: 36.5e-6,
+        tip_radius_m: 1.8e-6,
+        youngs_modulus_pa: 3e9,
+        density_kg_m3: 1140.0,
+        damping_ratio: 0.1,
+    })
+    .unwrap();
+    let setup = WhiskerSetup {
+        name: "C1".into(),
+        whisker: c1,
+        base_offset_m: [0.0, 0.0],
+        rest_angle_rad: 60f64.to_radians(),
+        curvature_per_m: 0.0,
+        plane_height_m: 0.0,
+    };
+    // Whisking at 8 Hz onto a pole with friction: the contact rolls, sticks at the turn of the
+    // whisk and slides back.
+    let scene = Scene {
+        obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+        drive: Drive::Sinusoid {
+            frequency_hz: 8.0,
+            amplitude: 30f64.to_radians(),
+            offset: 0.0,
+            phase: -std::f64::consts::FRAC_PI_2,
+        },
+        base: BaseMotion::at_rest([0.0, 0.0], 0.0),
+    };
+    let every = SimParams {
+        statics_interval: 1,
+        ..SimParams::default()
+    };
+    let adaptive = SimParams::default();
+    let a = run(&scene, setup.clone(), every, 0.09, 0.0);
+    let b = run(&scene, setup, adaptive, 0.09, 0.0);
+    let contact = a.iter().filter(|(_, s)| s.phase != PhaseKind::Free).count();
+    assert!(contact > 500, "only {contact} steps in contact");
+    let k_max = a
+        .iter()
+        .map(|(_, s)| s.kappa_per_m.abs())
+        .fold(0.0, f64::max);
+    for ((t, sa), (_, sb)) in a.iter().zip(&b) {
+        assert_eq!(sa.phase, sb.phase, "phase at t = {t}");
+        assert!(
+            (sa.kappa_per_m - sb.kappa_per_m).abs() <= 1e-5 * k_max,
+            "t = {t}: κ {} (every step) vs {} (adaptive)",
+            sa.kappa_per_m,
+            sb.kappa_per_m
+        );
+    }
 }

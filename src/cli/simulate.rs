@@ -27,7 +27,7 @@ pub struct SimulateArgs {
     /// Scenario file (TOML).
     pub config: PathBuf,
     /// Simulated duration [s]; defaults to simulation.duration_s of the scenario.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Output file (.csv).
     #[arg(long, value_name = "FILE")]

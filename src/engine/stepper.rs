@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use crate::model::modes::ModeError;
-use crate::model::simulation::{ModeBank, Scene, WhiskerSample, WhiskerSim};
+use crate::model::simulation::{ModeBank, Scene, Tick, WhiskerSample, WhiskerSim};
 use crate::scenario::Built;
 
 /// All whiskers of a scene through time.
@@ -52,8 +52,9 @@ impl Stepper {
     /// [`Self::frame`] holds the new frame). No allocation.
     pub fn step(&mut self) -> bool {
         let (t0, t1) = (self.tick as f64 * self.dt, (self.tick + 1) as f64 * self.dt);
+        let tick = Tick::new(&self.scene, t0, t1);
         for (i, sim) in self.sims.iter_mut().enumerate() {
-            sim.step(&self.scene, t0, t1, &mut self.work[i]);
+            sim.step(&self.scene, &tick, &mut self.work[i]);
             self.events[i] |= self.work[i].events;
             self.flags[i] |= self.work[i].flags;
         }

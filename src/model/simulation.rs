@@ -27,7 +27,7 @@ pub mod track;
 use std::sync::Arc;
 
 use crate::model::contact::{Obstacle, Probe, RestPolyline, Shape, Touch, V2};
-use crate::model::drive::{BaseMotion, Drive};
+use crate::model::drive::{BaseMotion, Drive, DriveState};
 use crate::model::dynamics::profile::{Condition, QsProfile, StaticShape};
 use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump};
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
@@ -48,6 +48,28 @@ pub struct Scene {
     pub drive: Drive,
     /// The array's base pose and twist.
     pub base: BaseMotion,
+}
+
+/// One physics step `[t0, t1]` [s] of a scene, with what all whiskers share at its end (the drive
+/// state), computed once per tick rather than once per whisker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// Start of the step [s].
+    pub t0: f64,
+    /// End of the step [s].
+    pub t1: f64,
+    drive_end: DriveState,
+}
+
+impl Tick {
+    /// The step `[t0, t1]` of `scene`.
+    pub fn new(scene: &Scene, t0: f64, t1: f64) -> Self {
+        Self {
+            t0,
+            t1,
+            drive_end: scene.drive.state(t1),
+        }
+    }
 }
 
 /// A whisker placed in the scene.
@@ -222,6 +244,10 @@ pub mod flag {
     ];
 }
 
+/// How far ahead [physics steps] a new contact reads the direction in which it will slide when
+/// its first-order slip vanishes (see `solve_new_contact`).
+const START_LOOKAHEAD_STEPS: f64 = 2.0;
+
 /// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
 /// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
 pub const LARGE_DEFLECTION_RAD: f64 = 0.5;
@@ -393,6 +419,8 @@ pub struct WhiskerSim {
     f_valid: bool,
     /// The last base state computed, with its time (the scene does not change within a step).
     base_cache: std::cell::Cell<Option<(f64, BaseState)>>,
+    /// The drive state at the current step's end, from the [`Tick`].
+    drive_end: (f64, DriveState),
     /// Base point of a base at rest, with the pose it was computed for.
     static_base: std::cell::Cell<Option<StaticBase>>,
     /// The last interpolation of the track, keyed by (t, t_a, t_b).
@@ -461,6 +489,7 @@ impl WhiskerSim {
             second: false,
             f_valid: false,
             base_cache: std::cell::Cell::new(None),
+            drive_end: (f64::NAN, DriveState::default()),
             static_base: std::cell::Cell::new(None),
             interp_cache: std::cell::Cell::new(None),
             released: None,
@@ -559,7 +588,11 @@ impl WhiskerSim {
         } else {
             scene.base.point(self.setup.base_offset_m, t)
         };
-        let d = scene.drive.state(t);
+        let d = if t == self.drive_end.0 {
+            self.drive_end.1
+        } else {
+            scene.drive.state(t)
+        };
         let b = BaseState {
             position: p.position,
             velocity: p.velocity,
@@ -921,10 +954,12 @@ impl WhiskerSim {
 
     /// Advances the whisker over `[t0, t1]` (one physics step) and writes the base signals at
     /// `t1` into `out`. No allocation.
-    pub fn step(&mut self, scene: &Scene, t0: f64, t1: f64, out: &mut WhiskerSample) {
+    pub fn step(&mut self, scene: &Scene, tick: &Tick, out: &mut WhiskerSample) {
+        let (t0, t1) = (tick.t0, tick.t1);
         self.events = 0;
         // The scene is fixed within a step, not across steps (commands may change it).
         self.base_cache.set(None);
+        self.drive_end = (t1, tick.drive_end);
         if !self.started {
             // The drive and the base's twist start at t = 0 from rest: a velocity jump.
             self.started = true;
@@ -1666,9 +1701,10 @@ impl WhiskerSim {
             // A contact starts with (nearly) zero force, where sticking is singular (an
             // inextensible whisker cannot hold a point by bending alone) and the first-order slip
             // may vanish (a whisker turning about its base keeps its distance to a point it
-            // touches): it starts sliding in the direction of the second-order motion, read one
-            // statics interval ahead; the friction events take over from there.
-            let ahead = t + self.params.statics_interval.max(1) as f64 * self.params.dt;
+            // touches): it starts sliding in the direction of the second-order motion, read a
+            // couple of steps ahead (a fixed look-ahead, so that the choice does not depend on
+            // the knot spacing); the friction events take over from there.
+            let ahead = t + START_LOOKAHEAD_STEPS * self.params.dt;
             let mut probe = spec;
             probe.mu = 0.0;
             probe.friction = Friction::Slide { dir: 1.0 };
@@ -1786,15 +1822,40 @@ impl WhiskerSim {
     /// Whether the deflected whisker at knot `k` (approximated by base → contact → straight
     /// continuation to the tip) enters another obstacle, or the same obstacle elsewhere.
     fn touches_another(&self, scene: &Scene, st: &ContactState, k: &Knot) -> bool {
+        // The equilibrium profile at the knot (base → contact, then straight to the tip), on the
+        // stack: 24 geometric RK4 steps are ample to see an obstacle cross it.
+        const STEPS: usize = 24;
         let l = self.l;
-        let base = [k.clamp.base[0] * l, k.clamp.base[1] * l];
-        let rc = [k.sol.end.y[0] * l, k.sol.end.y[1] * l];
-        let psi = k.sol.end.y[2];
-        let beyond = (self.sigma_tip - k.q[Q_SIGMA]) * l;
-        let tip = [rc[0] + beyond * psi.cos(), rc[1] + beyond * psi.sin()];
-        // Shrink the pieces next to the contact so that touching the contact surface itself does
-        // not count.
-        let shrink = |a: V2, b: V2, f: f64| [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+        let sigma_end = if k.spec.at == WhiskerPoint::Tip {
+            self.sigma_tip
+        } else {
+            k.sol.x.sigma
+        };
+        let shot = statics::shooting::Shot {
+            base: k.clamp.base,
+            angle: k.clamp.angle,
+            curvature: k.clamp.curvature,
+            m0: k.sol.x.m0,
+            force: k.sol.x.force,
+            sigma_end,
+        };
+        let mut pts = [[0.0; 2]; STEPS + 2];
+        let mut n = 0;
+        let end = statics::shooting::integrate_fixed(&shot, STEPS, |_, y, _| {
+            pts[n] = [y[0] * l, y[1] * l];
+            n += 1;
+        });
+        let beyond = (self.sigma_tip - sigma_end) * l;
+        let on_contact = n; // points[..n] end at the contact
+        if beyond > 0.0 {
+            let last = pts[n - 1];
+            pts[n] = [
+                last[0] + beyond * end.y[2].cos(),
+                last[1] + beyond * end.y[2].sin(),
+            ];
+            n += 1;
+        }
+        let base = pts[0];
         let reach = self.setup.whisker.params().length_m;
         scene.obstacles.iter().enumerate().any(|(i, o)| {
             if !o.visible_at(self.setup.plane_height_m) || o.coarse_distance(base, reach, k.t) > 0.0
@@ -1802,10 +1863,15 @@ impl WhiskerSim {
                 return false;
             }
             if i == st.obstacle {
-                let near = [shrink(base, rc, 0.0), shrink(base, rc, 0.95)];
-                o.intersects_polyline(&near, k.t)
+                // Touching the contact surface itself near the contact does not count: only the
+                // part of the whisker up to 95 % of the way to the contact is tested.
+                let mut near = pts;
+                let m = on_contact;
+                let (a, b) = (near[m - 2], near[m - 1]);
+                near[m - 1] = [a[0] + 0.5 * (b[0] - a[0]), a[1] + 0.5 * (b[1] - a[1])];
+                o.intersects_polyline(&near[..m], k.t)
             } else {
-                o.intersects_polyline(&[base, rc, tip], k.t)
+                o.intersects_polyline(&pts[..n], k.t)
             }
         })
     }
