@@ -47,6 +47,7 @@ fn prepared(
         rest_angle_rad: rest_deg.to_radians(),
         curvature_per_m: 0.0,
         plane_height_m: 0.0,
+        mirrored: false,
     };
     let mut sim = WhiskerSim::new(setup, params, bank);
     let mut s = WhiskerSample::default();

@@ -2,6 +2,8 @@
 //! errors that name the file, line and key path. Units are in the key names; unknown keys are
 //! errors.
 
+pub mod keys;
+
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -31,6 +33,14 @@ pub enum ConfigError {
         column: usize,
         /// Key path with a trailing ": ", or empty when unknown.
         key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `--set KEY=VALUE` override that cannot be applied.
+    #[error("--set {arg}: {message}")]
+    Set {
+        /// The argument as given.
+        arg: String,
         /// What is wrong.
         message: String,
     },
@@ -105,6 +115,8 @@ pub struct SimulationConfig {
     /// Error bound of the quasi-static interpolation's step control (the linear predictor's
     /// error between two solves, relative to the base moment).
     pub statics_tolerance: f64,
+    /// Threads stepping the whiskers (0 = one per available core). Results do not depend on it.
+    pub threads: usize,
 }
 
 impl Default for SimulationConfig {
@@ -118,6 +130,7 @@ impl Default for SimulationConfig {
             statics_interval_ticks: 200,
             drift_tolerance: 0.002,
             statics_tolerance: 1e-3,
+            threads: 0,
         }
     }
 }
@@ -161,6 +174,19 @@ pub struct WhiskerConfig {
     pub intrinsic_curvature_per_mm: Option<f64>,
     /// Height of the whisker's plane [mm] for 2.5-D obstacles.
     pub plane_height_mm: Option<f64>,
+    /// Side of the face: `right` (protraction counter-clockwise, the default) or `left`
+    /// (protraction clockwise: the whisker is the mirror image of a right one).
+    pub side: Option<SideConfig>,
+}
+
+/// `whiskers[].side`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SideConfig {
+    /// Protraction counter-clockwise.
+    Right,
+    /// Protraction clockwise.
+    Left,
 }
 
 impl WhiskerConfig {
@@ -225,6 +251,15 @@ pub struct ArrayConfig {
     /// Tip radius / base radius for every preset whisker (default 0.05).
     #[serde(default)]
     pub tip_ratio: Option<f64>,
+    /// Young's modulus of every preset whisker [GPa] (default 3.0).
+    #[serde(default)]
+    pub youngs_modulus_gpa: Option<f64>,
+    /// Density of every preset whisker [kg/m³] (default 1140).
+    #[serde(default)]
+    pub density_kg_m3: Option<f64>,
+    /// Damping ratio of every preset whisker (default 0.1).
+    #[serde(default)]
+    pub damping_ratio: Option<f64>,
 }
 
 /// Array presets.
@@ -277,11 +312,16 @@ pub enum WhiskingConfig {
     },
 }
 
+/// Default rate limit of the commanded drive [deg/s].
+pub const DEFAULT_COMMAND_MAX_RATE_DEG_S: f64 = 2000.0;
+/// Default angle range of the commanded drive [deg].
+pub const DEFAULT_COMMAND_RANGE_DEG: [f64; 2] = [-60.0, 60.0];
+
 fn default_max_rate() -> f64 {
-    2000.0
+    DEFAULT_COMMAND_MAX_RATE_DEG_S
 }
 fn default_range() -> [f64; 2] {
-    [-60.0, 60.0]
+    DEFAULT_COMMAND_RANGE_DEG
 }
 
 impl Default for WhiskingConfig {
@@ -479,6 +519,96 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
+/// The embedded default scenario (`config/default.toml`), what `whisker-emu run` uses without a
+/// configuration file.
+pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
+
+/// How the embedded default is named in messages.
+pub const DEFAULT_ORIGIN: &str = "<embedded default>";
+
+/// One segment of a key path: a table key or an array index.
+enum Seg<'a> {
+    Key(&'a str),
+    Index(usize),
+}
+
+/// `whiskers[0].rest_angle_deg` or `whiskers.0.rest_angle_deg` → segments.
+fn key_path(key: &str) -> Option<Vec<Seg<'_>>> {
+    let mut out = Vec::new();
+    for part in key.split('.') {
+        let (name, mut rest) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if name.is_empty() && rest.is_empty() {
+            return None;
+        }
+        if !name.is_empty() {
+            match name.parse::<usize>() {
+                Ok(i) => out.push(Seg::Index(i)),
+                Err(_) => out.push(Seg::Key(name)),
+            }
+        }
+        while let Some(r) = rest.strip_prefix('[') {
+            let end = r.find(']')?;
+            out.push(Seg::Index(r[..end].parse().ok()?));
+            rest = &r[end + 1..];
+        }
+        if !rest.is_empty() {
+            return None;
+        }
+    }
+    (!out.is_empty()).then_some(out)
+}
+
+/// Sets `key` (a path) to `value` in `root` (a table), creating intermediate tables.
+fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+    let path = key_path(key).ok_or_else(|| {
+        "malformed key: use dotted names and [index], e.g. whiskers[0].rest_angle_deg".to_string()
+    })?;
+    let mut cur = root;
+    let last = path.len() - 1;
+    for (k, seg) in path.iter().enumerate() {
+        cur = match seg {
+            Seg::Key(name) => {
+                let t = cur
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{name}` is inside a value that is not a table"))?;
+                if k == last {
+                    t.insert((*name).to_string(), value);
+                    return Ok(());
+                }
+                t.entry(name.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            Seg::Index(i) => {
+                let a = cur
+                    .as_array_mut()
+                    .ok_or_else(|| format!("[{i}] indexes a value that is not an array"))?;
+                let n = a.len();
+                let slot = a.get_mut(*i).ok_or_else(|| {
+                    format!("index {i} is out of range (the array has {n} entries)")
+                })?;
+                if k == last {
+                    *slot = value;
+                    return Ok(());
+                }
+                slot
+            }
+        };
+    }
+    Ok(())
+}
+
+/// A `--set` value: TOML (`8`, `true`, `[1.0, 2.0]`, `"x"`), or else a bare string.
+fn set_value(text: &str) -> toml::Value {
+    format!("v = {text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(text.to_string()))
+}
+
 impl Scenario {
     /// Parses TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
@@ -493,6 +623,45 @@ impl Scenario {
             };
             parse_error(text, origin, &key, e.inner())
         })
+    }
+
+    /// Parses TOML text, then applies `--set KEY=VALUE` overrides; returns the scenario and its
+    /// effective TOML (the text itself when there is no override). Errors in the file name its
+    /// line; errors an override causes name the override.
+    pub fn with_overrides(
+        text: &str,
+        origin: &str,
+        sets: &[String],
+    ) -> Result<(Self, String), ConfigError> {
+        let parsed = Self::from_toml(text, origin)?;
+        if sets.is_empty() {
+            return Ok((parsed, text.to_string()));
+        }
+        let mut root = toml::Value::Table(
+            text.parse::<toml::Table>()
+                .map_err(|e| parse_error(text, origin, "", &e))?,
+        );
+        for arg in sets {
+            let Some((key, value)) = arg.split_once('=') else {
+                return Err(ConfigError::Set {
+                    arg: arg.clone(),
+                    message: "expected KEY=VALUE, e.g. --set simulation.modes=16".into(),
+                });
+            };
+            set_path(&mut root, key.trim(), set_value(value.trim())).map_err(|message| {
+                ConfigError::Set {
+                    arg: arg.clone(),
+                    message,
+                }
+            })?;
+        }
+        let scenario: Self =
+            serde_path_to_error::deserialize(root.clone()).map_err(|e| ConfigError::Set {
+                arg: sets.join(" "),
+                message: format!("`{}`: {}", e.path(), e.inner().message().trim()),
+            })?;
+        let effective = toml::to_string(&root).unwrap_or_else(|_| text.to_string());
+        Ok((scenario, effective))
     }
 
     /// Reads and parses a file.

@@ -3,7 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::config::{ConfigError, ObstacleConfig, Scenario, WhiskingConfig};
+use crate::config::{
+    ArrayConfig, ArrayPreset, ConfigError, ObstacleConfig, Scenario, SideConfig, WhiskerConfig,
+    WhiskingConfig, DEFAULT_TIP_RATIO,
+};
+use crate::model::array::{self, Preset, Side};
 use crate::model::contact::Obstacle;
 use crate::model::drive::{BaseMotion, CommandedDrive, Drive, Trajectory};
 use crate::model::modes::MAX_MODES;
@@ -24,6 +28,14 @@ pub struct Built {
     pub publish_every: u32,
     /// Simulated duration [s], if configured.
     pub duration_s: Option<f64>,
+    /// Rate limit of the drive when commands take it over [rad/s].
+    pub command_max_rate: f64,
+    /// Angle range of the drive when commands take it over [rad].
+    pub command_range: (f64, f64),
+    /// Threads stepping the whiskers (resolved: ≥ 1).
+    pub threads: usize,
+    /// Clock.
+    pub clock: crate::config::ClockKind,
 }
 
 /// Where a configuration came from: its name in messages and the directory relative paths
@@ -140,7 +152,8 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         statics_tolerance: sim.statics_tolerance,
     };
 
-    // Whiskers.
+    // Whiskers: the preset's (in table order), overridden by [[whiskers]] entries of the same
+    // name, then the single whiskers in configuration order.
     if scenario.whiskers.is_empty() && scenario.array.is_none() {
         return Err(invalid(
             origin,
@@ -148,7 +161,11 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             "the scenario has no whisker: add [[whiskers]] entries or an [array] preset",
         ));
     }
-    let mut whiskers = Vec::new();
+    let mut entries: Vec<Entry> = match &scenario.array {
+        Some(a) => preset_entries(origin, a)?,
+        None => Vec::new(),
+    };
+    let n_preset = entries.len();
     for (i, w) in scenario.whiskers.iter().enumerate() {
         let key = format!("whiskers[{i}]");
         if w.name.trim().is_empty() {
@@ -161,45 +178,23 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
                 format!("`{}` is used by another whisker", w.name),
             ));
         }
-        let whisker = w.whisker(&origin.name, &key)?;
-        let base = finite2(
-            origin,
-            &format!("{key}.base_position_mm"),
-            w.base_position_mm.unwrap_or([0.0, 0.0]),
-        )?;
-        let rest = finite(
-            origin,
-            &format!("{key}.rest_angle_deg"),
-            w.rest_angle_deg.unwrap_or(0.0),
-        )?;
-        let a = finite(
-            origin,
-            &format!("{key}.intrinsic_curvature_per_mm"),
-            w.intrinsic_curvature_per_mm.unwrap_or(0.0),
-        )?;
-        if a.abs() * whisker.params().length_m * 1e3 > 2.0 {
-            return Err(invalid(origin, format!("{key}.intrinsic_curvature_per_mm"), format!("{a} /mm curls the whisker by more than ~60° over its length; |A|·length must be ≤ 2")));
+        match entries[..n_preset]
+            .iter_mut()
+            .find(|e| e.config.name == w.name)
+        {
+            Some(e) => {
+                e.config = overridden(&e.config, w);
+                e.key = key;
+            }
+            None => entries.push(Entry {
+                key,
+                config: w.clone(),
+            }),
         }
-        let h = finite(
-            origin,
-            &format!("{key}.plane_height_mm"),
-            w.plane_height_mm.unwrap_or(0.0),
-        )?;
-        whiskers.push(WhiskerSetup {
-            name: w.name.clone(),
-            whisker,
-            base_offset_m: [base[0] * 1e-3, base[1] * 1e-3],
-            rest_angle_rad: rest.to_radians(),
-            curvature_per_m: a * 1e3,
-            plane_height_m: h * 1e-3,
-        });
     }
-    if scenario.array.is_some() {
-        return Err(invalid(
-            origin,
-            "array.preset",
-            "array presets are not available in this build",
-        ));
+    let mut whiskers = Vec::new();
+    for e in &entries {
+        whiskers.push(setup(origin, &e.key, &e.config)?);
     }
 
     // Obstacles.
@@ -207,15 +202,48 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
     for (i, o) in scenario.obstacles.iter().enumerate() {
         obstacles.push(obstacle(origin, i, o)?);
     }
-    for (wi, w) in whiskers.iter().enumerate() {
+    for (w, e) in whiskers.iter().zip(&entries) {
+        let base = if w.mirrored {
+            [w.base_offset_m[0], -w.base_offset_m[1]]
+        } else {
+            w.base_offset_m
+        };
         for (oi, o) in obstacles.iter().enumerate() {
-            if o.visible_at(w.plane_height_m) && o.signed_distance(w.base_offset_m, 0.0) <= 0.0 {
-                return Err(invalid(origin, format!("obstacles[{oi}]"), format!("contains the base of whisker `{}` (whiskers[{wi}]); move it away from the follicle", w.name)));
+            if o.visible_at(w.plane_height_m) && o.signed_distance(base, 0.0) <= 0.0 {
+                return Err(invalid(
+                    origin,
+                    format!("obstacles[{oi}]"),
+                    format!(
+                        "contains the base of whisker `{}` ({}); move it away from the follicle",
+                        w.name, e.key
+                    ),
+                ));
             }
         }
     }
 
     let drive = drive(origin, &scenario.whisking)?;
+    let (command_max_rate, command_range) = match &drive {
+        Drive::Command(c) => (c.max_rate, c.range),
+        _ => (
+            crate::config::DEFAULT_COMMAND_MAX_RATE_DEG_S.to_radians(),
+            (
+                crate::config::DEFAULT_COMMAND_RANGE_DEG[0].to_radians(),
+                crate::config::DEFAULT_COMMAND_RANGE_DEG[1].to_radians(),
+            ),
+        ),
+    };
+    if sim.threads > 256 {
+        return Err(invalid(
+            origin,
+            "simulation.threads",
+            format!("{} is outside 0..=256 (0 = one per core)", sim.threads),
+        ));
+    }
+    let threads = match sim.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
     Ok(Built {
         scene: Scene {
             obstacles,
@@ -227,6 +255,139 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         physics_rate_hz: sim.physics_rate_hz,
         publish_every: sim.physics_rate_hz / sim.publish_rate_hz,
         duration_s: sim.duration_s,
+        command_max_rate,
+        command_range,
+        threads,
+        clock: sim.clock,
+    })
+}
+
+/// A whisker's configuration and the key its errors are reported under.
+struct Entry {
+    key: String,
+    config: WhiskerConfig,
+}
+
+/// The preset's whiskers as full configurations (in the units of the keys), so that overrides
+/// and validation treat them like any other whisker.
+fn preset_entries(origin: &Origin, a: &ArrayConfig) -> Result<Vec<Entry>, ConfigError> {
+    let tip = a.tip_ratio.unwrap_or(DEFAULT_TIP_RATIO);
+    if !(tip.is_finite() && tip > 0.0 && tip < 0.5) {
+        return Err(invalid(
+            origin,
+            "array.tip_ratio",
+            format!("{tip} must lie in (0, 0.5) (real whiskers: about 0.05)"),
+        ));
+    }
+    let preset = match a.preset {
+        ArrayPreset::RatRight => Preset::RatRight,
+        ArrayPreset::RatLeft => Preset::RatLeft,
+        ArrayPreset::RatBoth => Preset::RatBoth,
+    };
+    let table = array::rat(preset).map_err(|e| invalid(origin, "array.preset", e.to_string()))?;
+    Ok(table
+        .into_iter()
+        .map(|p| {
+            let base_um = p.base_radius_m * 1e6;
+            Entry {
+                key: format!("array.preset (whisker {})", p.name),
+                config: WhiskerConfig {
+                    length_mm: Some(p.length_m * 1e3),
+                    base_radius_um: Some(base_um),
+                    tip_radius_um: Some(tip * base_um),
+                    youngs_modulus_gpa: a.youngs_modulus_gpa,
+                    density_kg_m3: a.density_kg_m3,
+                    damping_ratio: a.damping_ratio,
+                    base_position_mm: Some([p.base_m[0] * 1e3, p.base_m[1] * 1e3]),
+                    rest_angle_deg: Some(p.rest_angle_rad.to_degrees()),
+                    intrinsic_curvature_per_mm: Some(p.curvature_per_m * 1e-3),
+                    plane_height_mm: Some(p.plane_height_m * 1e3),
+                    side: Some(match p.side {
+                        Side::Right => SideConfig::Right,
+                        Side::Left => SideConfig::Left,
+                    }),
+                    name: p.name,
+                },
+            }
+        })
+        .collect())
+}
+
+/// `base` with every key that `over` sets replaced. A new base radius without a new tip
+/// radius keeps the preset's tip ratio.
+fn overridden(base: &WhiskerConfig, over: &WhiskerConfig) -> WhiskerConfig {
+    let tip = match (over.tip_radius_um, over.base_radius_um) {
+        (Some(t), _) => Some(t),
+        (None, Some(b)) => match (base.tip_radius_um, base.base_radius_um) {
+            (Some(t0), Some(b0)) if b0 > 0.0 => Some(t0 / b0 * b),
+            _ => None,
+        },
+        (None, None) => base.tip_radius_um,
+    };
+    WhiskerConfig {
+        name: base.name.clone(),
+        length_mm: over.length_mm.or(base.length_mm),
+        base_radius_um: over.base_radius_um.or(base.base_radius_um),
+        tip_radius_um: tip,
+        youngs_modulus_gpa: over.youngs_modulus_gpa.or(base.youngs_modulus_gpa),
+        density_kg_m3: over.density_kg_m3.or(base.density_kg_m3),
+        damping_ratio: over.damping_ratio.or(base.damping_ratio),
+        base_position_mm: over.base_position_mm.or(base.base_position_mm),
+        rest_angle_deg: over.rest_angle_deg.or(base.rest_angle_deg),
+        intrinsic_curvature_per_mm: over
+            .intrinsic_curvature_per_mm
+            .or(base.intrinsic_curvature_per_mm),
+        plane_height_mm: over.plane_height_mm.or(base.plane_height_mm),
+        side: over.side.or(base.side),
+    }
+}
+
+/// One validated whisker in the model's units; a left whisker is set up in the mirrored frame.
+fn setup(origin: &Origin, key: &str, w: &WhiskerConfig) -> Result<WhiskerSetup, ConfigError> {
+    let whisker = w.whisker(&origin.name, key)?;
+    let base = finite2(
+        origin,
+        &format!("{key}.base_position_mm"),
+        w.base_position_mm.unwrap_or([0.0, 0.0]),
+    )?;
+    let rest = finite(
+        origin,
+        &format!("{key}.rest_angle_deg"),
+        w.rest_angle_deg.unwrap_or(0.0),
+    )?;
+    let a = finite(
+        origin,
+        &format!("{key}.intrinsic_curvature_per_mm"),
+        w.intrinsic_curvature_per_mm.unwrap_or(0.0),
+    )?;
+    if a.abs() * whisker.params().length_m * 1e3 > 2.0 {
+        return Err(invalid(
+            origin,
+            format!("{key}.intrinsic_curvature_per_mm"),
+            format!(
+                "{a} /mm curls the whisker by more than ~60° over its length; |A|·length must be ≤ 2"
+            ),
+        ));
+    }
+    let h = finite(
+        origin,
+        &format!("{key}.plane_height_mm"),
+        w.plane_height_mm.unwrap_or(0.0),
+    )?;
+    let mirrored = w.side == Some(SideConfig::Left);
+    let (base, rest) = if mirrored {
+        ([base[0], -base[1]], -rest)
+    } else {
+        (base, rest)
+    };
+    Ok(WhiskerSetup {
+        name: w.name.clone(),
+        whisker,
+        base_offset_m: [base[0] * 1e-3, base[1] * 1e-3],
+        rest_angle_rad: rest.to_radians(),
+        curvature_per_m: a * 1e3,
+        plane_height_m: h * 1e-3,
+        mirrored,
     })
 }
 

@@ -23,6 +23,7 @@ fn reference_setup() -> WhiskerSetup {
         rest_angle_rad: 0.0,
         curvature_per_m: 0.0,
         plane_height_m: 0.0,
+        mirrored: false,
     }
 }
 
@@ -435,6 +436,7 @@ fn adaptive_statics_knots_match_a_solve_at_every_step() {
         rest_angle_rad: 60f64.to_radians(),
         curvature_per_m: 0.0,
         plane_height_m: 0.0,
+        mirrored: false,
     };
     // Whisking at 8 Hz onto a pole with friction: the contact rolls, sticks at the turn of the
     // whisk and slides back.

@@ -1,15 +1,19 @@
 //! The command-line interface: argument definitions and one module per subcommand.
 
+pub mod config;
+pub mod load;
 pub mod modes;
 pub mod plot;
+pub mod run;
 pub mod simulate;
+pub mod status;
 
-use clap::{Parser, Subcommand};
+use clap::{ArgAction, Parser, Subcommand};
 
 /// Exit status of the program (documented in README.md and `--help`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Exit {
-    /// Success.
+    /// Success (also after SIGINT/SIGTERM: the run stops cleanly).
     Ok = 0,
     /// A runtime failure (I/O during a run, a transport that failed, a physics solve that failed).
     Runtime = 1,
@@ -44,13 +48,21 @@ impl Failure {
 }
 
 const AFTER_HELP: &str = "\
-Exit status: 0 success; 1 runtime failure; 2 bad input (configuration, arguments, files).
-Units are SI at every interface (κ in 1/m, time in s); see README.md.";
+Exit status: 0 success (also when stopped by SIGINT/SIGTERM); 1 runtime failure;
+2 bad input (configuration, arguments, files).
+Units are SI at every interface (κ in 1/m, time in s); see README.md.
+Logs: -v (info), -vv (debug), -vvv (trace), or RUST_LOG; -q for errors only.";
 
 /// Real-time emulator of a rat whisker tactile sensor (Boubenec, Shulz & Debrégeas 2012).
 #[derive(Debug, Parser)]
 #[command(name = "whisker-emu", version, about, long_about = None, after_help = AFTER_HELP)]
 pub struct Cli {
+    /// More log output (repeat for more).
+    #[arg(short, long, action = ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Errors only.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
@@ -59,16 +71,42 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Eigenmodes of a whisker for one tip condition: eigenvalues κ_i, ω_i = κ_i/k, f_i.
-    Modes(modes::ModesArgs),
+    /// Run a scenario in real time with its outlets (without CONFIG: the embedded default).
+    Run(run::RunArgs),
     /// Run a scenario offline, as fast as possible, into a CSV file (and a plot).
     Simulate(simulate::SimulateArgs),
+    /// Eigenmodes of a whisker for one tip condition: eigenvalues κ_i, ω_i = κ_i/k, f_i.
+    Modes(modes::ModesArgs),
+    /// Check a configuration, or explain its keys.
+    #[command(subcommand)]
+    Config(config::ConfigCommand),
+}
+
+/// Sets up `tracing` on stderr: `RUST_LOG` if set, else warn (-q: error, -v: info, -vv: debug).
+pub fn init_logs(verbose: u8, quiet: bool) {
+    let default = match (quiet, verbose) {
+        (true, _) => "error",
+        (_, 0) => "warn",
+        (_, 1) => "info",
+        (_, 2) => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<(), Failure> {
+    init_logs(cli.verbose, cli.quiet);
     match cli.command {
-        Command::Modes(args) => modes::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Modes(args) => modes::run(&args),
+        Command::Config(c) => config::run(&c),
     }
 }

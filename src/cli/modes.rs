@@ -8,7 +8,6 @@ use clap::Args;
 use serde::Serialize;
 
 use super::Failure;
-use whisker_emu::config::Scenario;
 use whisker_emu::model::modes::{ExactModes, TipCondition, MAX_MODES};
 use whisker_emu::model::whisker::Whisker;
 
@@ -64,23 +63,22 @@ struct ModesJson {
 fn whisker_of(args: &ModesArgs) -> Result<(Whisker, String), Failure> {
     match (&args.config, &args.whisker) {
         (Some(path), Some(name)) => {
-            let scenario = Scenario::load(path).map_err(Failure::bad_input)?;
-            let origin = path.display().to_string();
-            let (index, cfg) = scenario.find_whisker(name).ok_or_else(|| {
-                let known: Vec<&str> = scenario.whiskers.iter().map(|w| w.name.as_str()).collect();
-                Failure::bad_input(anyhow!(
-                    "{origin}: no whisker named `{name}` (whiskers: {})",
-                    if known.is_empty() {
-                        "none".to_string()
-                    } else {
+            let l = super::load::load(Some(path), &[])?;
+            let origin = l.origin.name;
+            let w = l
+                .built
+                .whiskers
+                .iter()
+                .find(|w| &w.name == name)
+                .ok_or_else(|| {
+                    let known: Vec<&str> =
+                        l.built.whiskers.iter().map(|w| w.name.as_str()).collect();
+                    Failure::bad_input(anyhow!(
+                        "{origin}: no whisker named `{name}` (whiskers: {})",
                         known.join(", ")
-                    }
-                ))
-            })?;
-            let w = cfg
-                .whisker(&origin, &format!("whiskers[{index}]"))
-                .map_err(Failure::bad_input)?;
-            Ok((w, format!("whisker {name} of {origin}")))
+                    ))
+                })?;
+            Ok((w.whisker, format!("whisker {name} of {origin}")))
         }
         _ => Ok((
             Whisker::paper_reference(),

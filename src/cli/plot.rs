@@ -7,8 +7,9 @@ use anyhow::{anyhow, bail, Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::model::contact::{Obstacle, Shape, V2};
-use whisker_emu::model::simulation::{PhaseKind, Scene, WhiskerSample, WhiskerSim};
+use whisker_emu::model::simulation::{PhaseKind, Scene};
 
 const MAX_SERIES: usize = 6;
 const MAX_PROFILES: usize = 24;
@@ -22,14 +23,17 @@ pub struct Recording {
     phase: Vec<Vec<f64>>,
     profiles: Vec<(f64, usize, Vec<V2>)>,
     frames: usize,
+    /// Frame of each whisker's first contact.
+    first_contact: Vec<Option<usize>>,
 }
 
 impl Recording {
     /// An empty recording for these whiskers.
     pub fn new(names: &[String]) -> Self {
-        let n = names.len().min(MAX_SERIES);
+        let n = names.len();
         Self {
-            names: names[..n].to_vec(),
+            first_contact: vec![None; n],
+            names: names.to_vec(),
             t: Vec::new(),
             kappa: vec![Vec::new(); n],
             dkappa: vec![Vec::new(); n],
@@ -40,25 +44,76 @@ impl Recording {
     }
 
     /// Adds a published frame; keeps a whisker profile at every event and every 100th frame.
-    pub fn push(&mut self, t: f64, frame: &[WhiskerSample], sims: &[WhiskerSim], scene: &Scene) {
+    pub fn push(&mut self, t: f64, stepper: &Stepper) {
+        let frame = stepper.frame();
         self.t.push(t);
-        for i in 0..self.names.len() {
-            let s = &frame[i];
+        for (i, s) in frame.iter().enumerate().take(self.names.len()) {
             self.kappa[i].push(s.kappa_per_m);
             self.dkappa[i].push(s.dkappa_per_m_s);
-            self.phase[i].push(
-                match s.phase {
-                    PhaseKind::Free => 0.0,
-                    PhaseKind::Rolling => 1.0,
-                    PhaseKind::Sliding => 2.0,
-                } + 0.08 * i as f64,
-            );
-            let keep = s.events != 0 || self.frames % 100 == 0;
-            if keep && i < 2 && self.profiles.len() < MAX_PROFILES {
-                self.profiles.push((t, i, sims[i].profile(scene, t)));
+            self.phase[i].push(match s.phase {
+                PhaseKind::Free => 0.0,
+                PhaseKind::Rolling => 1.0,
+                PhaseKind::Sliding => 2.0,
+            });
+            if s.phase != PhaseKind::Free && self.first_contact[i].is_none() {
+                self.first_contact[i] = Some(self.frames);
+            }
+            // Profiles: at events, and now and then while in contact (or for the first
+            // whisker, in air).
+            let keep =
+                s.events != 0 || (self.frames % 100 == 0 && (s.phase != PhaseKind::Free || i == 0));
+            if keep && self.profiles.len() < MAX_PROFILES * 4 {
+                self.profiles.push((t, i, stepper.profile(i)));
             }
         }
         self.frames += 1;
+    }
+}
+
+impl Recording {
+    /// The whiskers to draw: up to six, those that touched something first (by time of first
+    /// contact), then the first ones in order.
+    fn selected(&self) -> Recording {
+        let mut order: Vec<usize> = (0..self.names.len())
+            .filter(|&i| self.first_contact[i].is_some())
+            .collect();
+        order.sort_by_key(|&i| (self.first_contact[i], i));
+        for i in 0..self.names.len() {
+            if order.len() >= MAX_SERIES {
+                break;
+            }
+            if !order.contains(&i) {
+                order.push(i);
+            }
+        }
+        order.truncate(MAX_SERIES);
+        let pick = |v: &Vec<Vec<f64>>| order.iter().map(|&i| v[i].clone()).collect();
+        let profiles = self
+            .profiles
+            .iter()
+            .filter_map(|(t, i, p)| {
+                order
+                    .iter()
+                    .position(|j| j == i)
+                    .map(|k| (*t, k, p.clone()))
+            })
+            .take(MAX_PROFILES)
+            .collect();
+        Recording {
+            names: order.iter().map(|&i| self.names[i].clone()).collect(),
+            t: self.t.clone(),
+            kappa: pick(&self.kappa),
+            dkappa: pick(&self.dkappa),
+            // Offset each whisker's phase line a little so that they do not hide each other.
+            phase: order
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| self.phase[i].iter().map(|p| p + 0.08 * k as f64).collect())
+                .collect(),
+            profiles,
+            frames: self.frames,
+            first_contact: order.iter().map(|&i| self.first_contact[i]).collect(),
+        }
     }
 }
 
@@ -105,6 +160,7 @@ pub fn draw(path: &Path, rec: &Recording, scene: &Scene) -> Result<()> {
         bail!("nothing to plot: no frame was published");
     }
     register_font()?;
+    let rec = &rec.selected();
     let size = (1600, 1000);
     let svg = path.extension().and_then(|e| e.to_str()) == Some("svg");
     let result = if svg {

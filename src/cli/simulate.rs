@@ -1,19 +1,19 @@
 //! `whisker-emu simulate`: runs a scenario as fast as possible and writes every published frame
 //! to CSV, optionally with a plot.
 
-use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::Args;
 
+use super::load::load;
 use super::plot::{self, Recording};
 use super::Failure;
-use whisker_emu::config::Scenario;
+use whisker_emu::engine::frame::Frame;
 use whisker_emu::engine::stepper::Stepper;
-use whisker_emu::outlets::csv;
-use whisker_emu::scenario::{build, Origin};
+use whisker_emu::outlets::csv::CsvOutlet;
+use whisker_emu::outlets::{Outlet, RunInfo};
 
 /// Arguments of `simulate`.
 #[derive(Debug, Args)]
@@ -35,20 +35,22 @@ pub struct SimulateArgs {
     /// Also draw κ, dκ/dt, the phases and whisker profiles (.svg or .png).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// Override one key, e.g. --set simulation.modes=16 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
 }
 
 /// Runs `simulate`.
 pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
-    let scenario = Scenario::load(&args.config).map_err(Failure::bad_input)?;
-    let origin = Origin::file(&args.config);
-    let built = build(&scenario, &origin).map_err(Failure::bad_input)?;
+    let l = load(Some(&args.config), &args.sets)?;
+    let built = &l.built;
     let duration = match (args.duration, built.duration_s) {
         (Some(d), _) => d,
         (None, Some(d)) => d,
         (None, None) => {
             return Err(Failure::bad_input(anyhow!(
                 "no duration: pass --duration S or set simulation.duration_s in {}",
-                origin.name
+                l.origin.name
             )))
         }
     };
@@ -70,14 +72,17 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     if let Some(p) = &args.plot {
         plot::check_path(p).map_err(Failure::bad_input)?;
     }
-    let bank = Stepper::mode_bank(&built).map_err(Failure::runtime)?;
-    let mut stepper = Stepper::new(&built, bank);
-    let file = File::create(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))
-        .map_err(Failure::bad_input)?;
-    let mut w = BufWriter::new(file);
-    let io = |e: std::io::Error| Failure::runtime(anyhow!("writing {}: {e}", args.out.display()));
-    writeln!(w, "{}", csv::HEADER).map_err(io)?;
+    let bank = Stepper::mode_bank(built).map_err(Failure::runtime)?;
+    let mut stepper = Stepper::with_lanes(built, bank, built.threads).map_err(Failure::runtime)?;
+    let names: Vec<String> = built.whiskers.iter().map(|w| w.name.clone()).collect();
+    let info = RunInfo {
+        whiskers: names.clone(),
+        physics_rate_hz: built.physics_rate_hz,
+        publish_rate_hz: built.physics_rate_hz / built.publish_every,
+        config_toml: l.toml.clone(),
+    };
+    // Offline: the CSV is written on this thread, frame by frame (nothing is dropped).
+    let mut csv = CsvOutlet::create(&args.out, &info).map_err(Failure::bad_input)?;
     let ticks = (duration * built.physics_rate_hz as f64).round() as u64;
     let progress = if std::io::stderr().is_terminal() {
         let pb = indicatif::ProgressBar::new(ticks);
@@ -91,16 +96,19 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     } else {
         None
     };
-    let names: Vec<String> = built.whiskers.iter().map(|w| w.name.clone()).collect();
     let mut recording = args.plot.as_ref().map(|_| Recording::new(&names));
+    let mut frame = Frame::with_capacity(names.len());
+    let dt_ns = 1e9 / built.physics_rate_hz as f64;
     while stepper.tick() < ticks {
-        if stepper.step() {
-            let t = stepper.time();
-            for (name, s) in names.iter().zip(stepper.frame()) {
-                csv::write_row(&mut w, t, name, s).map_err(io)?;
-            }
+        let n = (ticks - stepper.tick()).min(stepper.ticks_to_publish());
+        if stepper.advance(n) {
+            frame.tick = stepper.tick();
+            frame.sim_time_ns = (stepper.tick() as f64 * dt_ns) as u64;
+            frame.samples.clear();
+            frame.samples.extend_from_slice(stepper.frame());
+            csv.frame(&frame).map_err(Failure::runtime)?;
             if let Some(r) = recording.as_mut() {
-                r.push(t, stepper.frame(), stepper.sims(), stepper.scene());
+                r.push(stepper.time(), &stepper);
             }
         }
         if let Some(pb) = &progress {
@@ -110,7 +118,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
             }
         }
     }
-    w.flush().map_err(io)?;
+    csv.finish().map_err(Failure::runtime)?;
     if let Some(pb) = progress {
         pb.finish_and_clear();
     }

@@ -1,24 +1,49 @@
-//! [`Stepper`]: advances every whisker of a scene by one physics step and assembles the
-//! published frame (the events and flags of all steps since the previous frame, the signals of
-//! the last). Deterministic: the same scenario gives the same frames bit for bit.
+//! [`Stepper`]: advances every whisker of a scene through batches of physics steps and
+//! assembles the published frame (the events and flags of all steps since the previous frame,
+//! the signals of the last, in world coordinates). Commands change the scene at batch
+//! boundaries. Whiskers are spread over the lanes of a [`Pool`]; each whisker's arithmetic is
+//! the same whatever the lane, so the frames are bit-identical for any number of threads.
 
 use std::sync::Arc;
 
+use crate::engine::command::{Command, Refusal, Validator};
+use crate::engine::pool::Pool;
+use crate::model::drive::{BaseMotion, Setpoint};
 use crate::model::modes::ModeError;
 use crate::model::simulation::{ModeBank, Scene, Tick, WhiskerSample, WhiskerSim};
 use crate::scenario::Built;
 
+/// Raw access to the per-whisker arrays for the lanes (each lane touches only its own
+/// whiskers: indices `lane, lane + lanes, …`).
+struct Lanes {
+    sims: *mut WhiskerSim,
+    work: *mut WhiskerSample,
+    events: *mut u32,
+    flags: *mut u32,
+    n: usize,
+}
+
+// SAFETY: lanes access disjoint indices, and `Pool::run` returns only when all are done.
+unsafe impl Sync for Lanes {}
+
 /// All whiskers of a scene through time.
 pub struct Stepper {
     sims: Vec<WhiskerSim>,
+    /// The world scene, and its mirror image for mirrored (left-side) whiskers.
     scene: Scene,
+    mirror: Option<Scene>,
     tick: u64,
     dt: f64,
     publish_every: u64,
+    ticks: Vec<Tick>,
     work: Vec<WhiskerSample>,
     frame: Vec<WhiskerSample>,
     events: Vec<u32>,
     flags: Vec<u32>,
+    pool: Pool,
+    /// Drive limits for commands that take the drive over.
+    max_rate: f64,
+    range: (f64, f64),
 }
 
 impl Stepper {
@@ -28,47 +53,205 @@ impl Stepper {
         ModeBank::new(&tips, built.params.modes).map(Arc::new)
     }
 
-    /// A stepper at t = 0 with every whisker at rest.
+    /// A single-threaded stepper at t = 0 with every whisker at rest.
     pub fn new(built: &Built, bank: Arc<ModeBank>) -> Self {
+        Self::with_lanes(built, bank, 1).expect("one lane starts no thread")
+    }
+
+    /// A stepper whose whiskers are stepped on `lanes` threads (the caller's and `lanes − 1`
+    /// workers).
+    pub fn with_lanes(built: &Built, bank: Arc<ModeBank>, lanes: usize) -> std::io::Result<Self> {
         let n = built.whiskers.len();
-        Self {
+        let lanes = lanes.clamp(1, n.max(1));
+        let mirror = built
+            .whiskers
+            .iter()
+            .any(|w| w.mirrored)
+            .then(|| built.scene.mirrored());
+        Ok(Self {
             sims: built
                 .whiskers
                 .iter()
                 .map(|w| WhiskerSim::new(w.clone(), built.params, bank.clone()))
                 .collect(),
             scene: built.scene.clone(),
+            mirror,
             tick: 0,
             dt: built.params.dt,
             publish_every: built.publish_every as u64,
+            ticks: Vec::with_capacity(built.publish_every as usize),
             work: vec![WhiskerSample::default(); n],
             frame: vec![WhiskerSample::default(); n],
             events: vec![0; n],
             flags: vec![0; n],
-        }
+            pool: Pool::new(lanes)?,
+            max_rate: built.command_max_rate,
+            range: built.command_range,
+        })
+    }
+
+    /// Threads stepping the whiskers.
+    pub fn lanes(&self) -> usize {
+        self.pool.lanes()
+    }
+
+    /// Ticks left before the next publish tick (1..=publish_every).
+    pub fn ticks_to_publish(&self) -> u64 {
+        self.publish_every - self.tick % self.publish_every
     }
 
     /// Advances one physics step; returns true when the step ends on a publish tick (then
     /// [`Self::frame`] holds the new frame). No allocation.
     pub fn step(&mut self) -> bool {
-        let (t0, t1) = (self.tick as f64 * self.dt, (self.tick + 1) as f64 * self.dt);
-        let tick = Tick::new(&self.scene, t0, t1);
-        for (i, sim) in self.sims.iter_mut().enumerate() {
-            sim.step(&self.scene, &tick, &mut self.work[i]);
-            self.events[i] |= self.work[i].events;
-            self.flags[i] |= self.work[i].flags;
+        self.advance(1)
+    }
+
+    /// Advances `n` physics steps, but never past the next publish tick; returns true when the
+    /// batch ends on a publish tick (then [`Self::frame`] holds the new frame). No allocation.
+    pub fn advance(&mut self, n: u64) -> bool {
+        let n = n.clamp(1, self.ticks_to_publish());
+        self.ticks.clear();
+        for k in self.tick..self.tick + n {
+            let (t0, t1) = (k as f64 * self.dt, (k + 1) as f64 * self.dt);
+            self.ticks.push(Tick::new(&self.scene, t0, t1));
         }
-        self.tick += 1;
+        let lanes = self.pool.lanes();
+        let arrays = Lanes {
+            sims: self.sims.as_mut_ptr(),
+            work: self.work.as_mut_ptr(),
+            events: self.events.as_mut_ptr(),
+            flags: self.flags.as_mut_ptr(),
+            n: self.sims.len(),
+        };
+        let (scene, mirror, ticks) = (&self.scene, self.mirror.as_ref(), &self.ticks[..]);
+        self.pool.run(&|lane| {
+            let a = &arrays;
+            let mut i = lane;
+            while i < a.n {
+                // SAFETY: index i belongs to this lane only (see `Lanes`).
+                let (sim, out, ev, fl) = unsafe {
+                    (
+                        &mut *a.sims.add(i),
+                        &mut *a.work.add(i),
+                        &mut *a.events.add(i),
+                        &mut *a.flags.add(i),
+                    )
+                };
+                let sc = match (sim.setup().mirrored, mirror) {
+                    (true, Some(m)) => m,
+                    _ => scene,
+                };
+                for tick in ticks {
+                    sim.step(sc, tick, out);
+                    *ev |= out.events;
+                    *fl |= out.flags;
+                }
+                i += lanes;
+            }
+        });
+        self.tick += n;
         if self.tick % self.publish_every == 0 {
             for i in 0..self.frame.len() {
-                self.frame[i] = self.work[i];
-                self.frame[i].events = std::mem::take(&mut self.events[i]);
-                self.frame[i].flags = std::mem::take(&mut self.flags[i]);
+                let mut s = self.work[i];
+                s.events = std::mem::take(&mut self.events[i]);
+                s.flags = std::mem::take(&mut self.flags[i]);
+                if self.sims[i].setup().mirrored {
+                    s.mirror();
+                }
+                self.frame[i] = s;
             }
             true
         } else {
             false
         }
+    }
+
+    /// Applies a command at the current tick boundary (before the next step). Pause, resume and
+    /// step are the clock's business and do nothing here. No allocation.
+    pub fn apply(&mut self, c: &Command) -> Result<(), Refusal> {
+        let t = self.time();
+        match *c {
+            Command::Whisk {
+                frequency_hz,
+                amplitude_rad,
+            } => self.change_drive(
+                t,
+                Setpoint::Whisk {
+                    frequency_hz,
+                    amplitude: amplitude_rad,
+                },
+            ),
+            Command::Angle { angle_rad } => self.change_drive(t, Setpoint::Angle(angle_rad)),
+            Command::Velocity { rate_rad_s } => {
+                self.change_drive(t, Setpoint::Velocity(rate_rad_s))
+            }
+            Command::Twist {
+                linear_m_s,
+                angular_rad_s,
+            } => {
+                let old_drive = self.scene.drive.state(t);
+                let old_base = self.scene.base;
+                self.scene.base.set_twist(t, linear_m_s, angular_rad_s);
+                if let Some(m) = &mut self.mirror {
+                    m.base = self.scene.base.mirrored();
+                }
+                self.notify(t, old_drive, &old_base);
+            }
+            Command::Reset { whisker } => match whisker {
+                Some(i) => {
+                    if let Some(s) = self.sims.get_mut(i as usize) {
+                        s.reset(t);
+                    }
+                }
+                None => {
+                    for s in &mut self.sims {
+                        s.reset(t);
+                    }
+                }
+            },
+            Command::Pause | Command::Resume | Command::Step { .. } => {}
+        }
+        Ok(())
+    }
+
+    fn change_drive(&mut self, t: f64, sp: Setpoint) {
+        let old_drive = self.scene.drive.state(t);
+        let old_base = self.scene.base;
+        self.scene
+            .drive
+            .commanded_at(t, self.max_rate, self.range)
+            .apply(t, sp);
+        if let Some(m) = &mut self.mirror {
+            // A commanded drive holds no heap data: this clone does not allocate.
+            m.drive = self.scene.drive.clone();
+        }
+        self.notify(t, old_drive, &old_base);
+    }
+
+    /// Tells every whisker that the scene changed at t; the drive state and base motion before
+    /// the change are given (the mirrored scene is already updated).
+    fn notify(
+        &mut self,
+        t: f64,
+        old_drive: crate::model::drive::DriveState,
+        old_base: &BaseMotion,
+    ) {
+        let old_mirror = old_base.mirrored();
+        for sim in &mut self.sims {
+            match (sim.setup().mirrored, &self.mirror) {
+                (true, Some(m)) => sim.scene_changed(old_drive, &old_mirror, m, t),
+                _ => sim.scene_changed(old_drive, old_base, &self.scene, t),
+            }
+        }
+    }
+
+    /// Limits for commands on this scene.
+    pub fn validator(&self) -> Validator {
+        Validator::new(
+            self.sims.iter().map(|s| s.setup().name.clone()).collect(),
+            self.max_rate,
+            self.range,
+        )
     }
 
     /// The last published frame, in whisker order.
@@ -79,6 +262,11 @@ impl Stepper {
     /// Physics steps done.
     pub fn tick(&self) -> u64 {
         self.tick
+    }
+
+    /// Physics steps per published frame.
+    pub fn publish_every(&self) -> u64 {
+        self.publish_every
     }
 
     /// Simulated time [s].
@@ -96,8 +284,22 @@ impl Stepper {
         &mut self.sims
     }
 
-    /// The scene.
+    /// The scene (world frame).
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// The quasi-static profile of whisker `i` at the current time, in the world [m]
+    /// (allocates; for plots).
+    pub fn profile(&self, i: usize) -> Vec<[f64; 2]> {
+        let sim = &self.sims[i];
+        match (sim.setup().mirrored, &self.mirror) {
+            (true, Some(m)) => sim
+                .profile(m, self.time())
+                .into_iter()
+                .map(|p| [p[0], -p[1]])
+                .collect(),
+            _ => sim.profile(&self.scene, self.time()),
+        }
     }
 }

@@ -162,6 +162,31 @@ impl Obstacle {
         })
     }
 
+    /// The mirror image across the x axis (y → −y), for whiskers simulated in the mirrored
+    /// frame (left-side whiskers); polygons stay counter-clockwise.
+    pub fn mirrored(&self) -> Self {
+        let m = |p: V2| [p[0], -p[1]];
+        let shape = match &self.shape {
+            Shape::Polygon { vertices } => Shape::Polygon {
+                vertices: vertices.iter().rev().map(|v| m(*v)).collect(),
+            },
+            Shape::Circle { center, radius } => Shape::Circle {
+                center: m(*center),
+                radius: *radius,
+            },
+            Shape::Wall { point, normal } => Shape::Wall {
+                point: m(*point),
+                normal: m(*normal),
+            },
+        };
+        Self {
+            shape,
+            friction: self.friction,
+            velocity: m(self.velocity),
+            height_range: self.height_range,
+        }
+    }
+
     /// Whether a whisker in the plane at `height` [m] sees this obstacle.
     pub fn visible_at(&self, height: f64) -> bool {
         self.height_range
@@ -378,6 +403,21 @@ impl RestPolyline {
     }
 }
 
+/// Squared distance from point `p` to the segment `a`–`b`.
+#[inline]
+pub fn point_segment_dist2(p: V2, a: V2, b: V2) -> f64 {
+    let d = sub(b, a);
+    let r = sub(p, a);
+    let dd = dot(d, d);
+    let u = if dd > 0.0 {
+        (dot(r, d) / dd).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = sub(r, scale(d, u));
+    dot(q, q)
+}
+
 /// Closest points of segments [a0, a1] and [b0, b1]: (distance, u on a, v on b).
 pub fn segment_distance(a0: V2, a1: V2, b0: V2, b1: V2) -> (f64, f64, f64) {
     let (d1, d2, r) = (sub(a1, a0), sub(b1, b0), sub(a0, b0));
@@ -505,8 +545,9 @@ impl Probe<'_> {
                 let c = add(*center, o.offset(self.t));
                 self.world
                     .windows(2)
-                    .map(|w| segment_distance(w[0], w[1], c, c).0)
+                    .map(|w| point_segment_dist2(c, w[0], w[1]))
                     .fold(f64::INFINITY, f64::min)
+                    .sqrt()
                     - radius
             }
             Shape::Polygon { vertices } => {

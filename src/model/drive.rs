@@ -162,6 +162,8 @@ pub struct CommandedDrive {
     rate: f64,
     /// Where the segment stops (a target angle or a range limit), if it does.
     stop_angle: Option<f64>,
+    /// A whisking segment instead: `angle_ref + A·sin(ω(t − t_ref))` with (ω [rad/s], A [rad]).
+    whisk: Option<(f64, f64)>,
 }
 
 /// A setpoint for the commanded drive.
@@ -171,6 +173,14 @@ pub enum Setpoint {
     Angle(f64),
     /// Turn at this rate [rad/s] (clamped to the limit) until a range limit.
     Velocity(f64),
+    /// Whisk sinusoidally from the current angle, toward protraction first: frequency [Hz] and
+    /// amplitude [rad]. The caller keeps `angle ± amplitude` and the peak rate within limits.
+    Whisk {
+        /// Frequency [Hz].
+        frequency_hz: f64,
+        /// Amplitude [rad].
+        amplitude: f64,
+    },
 }
 
 impl CommandedDrive {
@@ -183,11 +193,29 @@ impl CommandedDrive {
             angle_ref: 0.0f64.clamp(range.0, range.1),
             rate: 0.0,
             stop_angle: None,
+            whisk: None,
+        }
+    }
+
+    /// Holding `angle` [rad] from time `t` (a drive taken over by commands keeps its angle).
+    pub fn holding(angle: f64, t: f64, max_rate: f64, range: (f64, f64)) -> Self {
+        Self {
+            t_ref: t,
+            angle_ref: angle,
+            ..Self::new(max_rate, range)
         }
     }
 
     fn state(&self, t: f64) -> DriveState {
         let dt = (t - self.t_ref).max(0.0);
+        if let Some((w, a)) = self.whisk {
+            let (s, c) = (w * dt).sin_cos();
+            return DriveState {
+                angle: self.angle_ref + a * s,
+                rate: a * w * c,
+                accel: -a * w * w * s,
+            };
+        }
         let mut angle = self.angle_ref + self.rate * dt;
         let mut rate = self.rate;
         if let Some(stop) = self.stop_angle {
@@ -205,6 +233,9 @@ impl CommandedDrive {
 
     /// When the current segment stops, if it does.
     fn stop_time(&self) -> Option<f64> {
+        if self.whisk.is_some() {
+            return None;
+        }
         let stop = self.stop_angle?;
         (self.rate != 0.0).then(|| self.t_ref + (stop - self.angle_ref) / self.rate)
     }
@@ -214,7 +245,16 @@ impl CommandedDrive {
         let now = self.state(t);
         self.t_ref = t;
         self.angle_ref = now.angle;
+        self.whisk = None;
         match sp {
+            Setpoint::Whisk {
+                frequency_hz,
+                amplitude,
+            } => {
+                self.rate = 0.0;
+                self.stop_angle = None;
+                self.whisk = Some((2.0 * std::f64::consts::PI * frequency_hz, amplitude));
+            }
             Setpoint::Angle(target) => {
                 let target = target.clamp(self.range.0, self.range.1);
                 let d = target - now.angle;
@@ -343,6 +383,25 @@ impl Drive {
         }
     }
 
+    /// The drive as a commanded drive from time `t` on: itself if it is one, otherwise a
+    /// commanded drive holding the current angle under the given limits (the caller applies
+    /// the setpoint and the rate jump).
+    pub fn commanded_at(
+        &mut self,
+        t: f64,
+        max_rate: f64,
+        range: (f64, f64),
+    ) -> &mut CommandedDrive {
+        if !matches!(self, Self::Command(_)) {
+            let angle = self.state(t).angle;
+            *self = Self::Command(CommandedDrive::holding(angle, t, max_rate, range));
+        }
+        match self {
+            Self::Command(c) => c,
+            _ => unreachable!("just made a commanded drive"),
+        }
+    }
+
     /// An upper bound of |rate| over all time, for contact scheduling.
     pub fn max_rate(&self) -> f64 {
         match self {
@@ -442,6 +501,17 @@ impl BaseMotion {
             accel: [-w * vel0[1] - w * w * off[0], w * vel0[0] - w * w * off[1]],
             heading: h,
             heading_rate: w,
+        }
+    }
+
+    /// The mirror image across the x axis (y → −y): headings and turning rates change sign.
+    pub fn mirrored(&self) -> Self {
+        Self {
+            position: [self.position[0], -self.position[1]],
+            heading: -self.heading,
+            linear: [self.linear[0], -self.linear[1]],
+            angular: -self.angular,
+            t_ref: self.t_ref,
         }
     }
 

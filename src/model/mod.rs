@@ -1,5 +1,6 @@
 //! The paper's physics: pure, deterministic, no I/O and no allocation per step.
 
+pub mod array;
 pub mod bessel;
 pub mod contact;
 pub mod drive;

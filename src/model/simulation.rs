@@ -50,6 +50,18 @@ pub struct Scene {
     pub base: BaseMotion,
 }
 
+impl Scene {
+    /// The scene mirrored across the x axis (y → −y), seen by mirrored whiskers. The drive is
+    /// unchanged: it is the protraction angle, positive in each whisker's own frame.
+    pub fn mirrored(&self) -> Self {
+        Self {
+            obstacles: self.obstacles.iter().map(Obstacle::mirrored).collect(),
+            drive: self.drive.clone(),
+            base: self.base.mirrored(),
+        }
+    }
+}
+
 /// One physics step `[t0, t1]` [s] of a scene, with what all whiskers share at its end (the drive
 /// state), computed once per tick rather than once per whisker.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +99,12 @@ pub struct WhiskerSetup {
     pub curvature_per_m: f64,
     /// Height of the whisker's plane [m].
     pub plane_height_m: f64,
+    /// A whisker whose protraction is clockwise in the world (the left side of a face): it is
+    /// simulated in the frame mirrored across the x axis (y → −y), where its protraction is
+    /// counter-clockwise; `base_offset_m` and `rest_angle_rad` are given in that frame. The
+    /// engine mirrors the scene in and the samples out ([`Scene::mirrored`],
+    /// [`WhiskerSample::mirror`]).
+    pub mirrored: bool,
 }
 
 /// Numerical parameters.
@@ -244,6 +262,11 @@ pub mod flag {
     ];
 }
 
+/// Equilibria deflected more than this from the rest shape anywhere along the whisker [rad] are
+/// not followed (the whisker is folded back on itself: outside the model, and the solver's
+/// branch there is unreliable); the whisker snaps instead.
+const MAX_DEFLECTION_RAD: f64 = 2.5;
+
 /// How far ahead [physics steps] a new contact reads the direction in which it will slide when
 /// its first-order slip vanishes (see `solve_new_contact`).
 const START_LOOKAHEAD_STEPS: f64 = 2.0;
@@ -300,6 +323,17 @@ impl Default for WhiskerSample {
             flags: 0,
             events: 0,
         }
+    }
+}
+
+impl WhiskerSample {
+    /// Maps a sample of a mirrored whisker back to the world (y → −y; angles change sign). The
+    /// signals κ, dκ/dt, M are relative to protraction and do not change.
+    pub fn mirror(&mut self) {
+        self.base_angle_rad = -self.base_angle_rad;
+        self.base_position_m[1] = -self.base_position_m[1];
+        self.contact_point_m[1] = -self.contact_point_m[1];
+        self.force_n[1] = -self.force_n[1];
     }
 }
 
@@ -593,16 +627,26 @@ impl WhiskerSim {
         } else {
             scene.drive.state(t)
         };
-        let b = BaseState {
+        let b = Self::compose(&p, &d, self.setup.rest_angle_rad);
+        self.base_cache.set(Some((t, b)));
+        b
+    }
+
+    /// Base kinematics from a base motion and a drive state (uncached).
+    fn base_from(&self, base: &BaseMotion, d: DriveState, t: f64) -> BaseState {
+        let p = base.point(self.setup.base_offset_m, t);
+        Self::compose(&p, &d, self.setup.rest_angle_rad)
+    }
+
+    fn compose(p: &crate::model::drive::PointMotion, d: &DriveState, rest: f64) -> BaseState {
+        BaseState {
             position: p.position,
             velocity: p.velocity,
             accel: p.accel,
-            angle: p.heading + self.setup.rest_angle_rad + d.angle,
+            angle: p.heading + rest + d.angle,
             rate: p.heading_rate + d.rate,
             angular_accel: d.accel,
-        };
-        self.base_cache.set(Some((t, b)));
-        b
+        }
     }
 
     /// The track interpolated at t (cached: the forcing, the outputs and the drift check of a
@@ -811,7 +855,11 @@ impl WhiskerSim {
         // A knot must be usable for interpolation: finite, and with rates that a quasi-static
         // description can follow (a knot beyond that counts as the end of the branch).
         let bound = 10.0 / self.setup.whisker.k_s();
-        if k.q.iter().chain(k.qd.iter()).any(|v| !v.is_finite()) || k.rates.sigma.abs() > bound {
+        if k.q.iter().chain(k.qd.iter()).any(|v| !v.is_finite())
+            || k.rates.sigma.abs() > bound
+            || k.qd[Q_M0].abs() > bound
+            || k.sol.end.max_deflection > MAX_DEFLECTION_RAD
+        {
             return Err(StaticsError::Singular {
                 contact: spec,
                 at: sol.x,
@@ -1077,10 +1125,81 @@ impl WhiskerSim {
     /// A jump `dr` of the drive rate at t: the frame's impulse, and in contact the jump of the
     /// quasi-static velocity (the track restarts at t).
     fn apply_kink(&mut self, scene: &Scene, t: f64, dr: f64) {
+        self.apply_base_jump(scene, t, dr, 0.0);
+    }
+
+    /// The scene changed at the step boundary `t` (a command: a new drive, setpoint or twist;
+    /// `old` is the scene before). The angle and the pose are continuous; a jump of the base's
+    /// turning rate or velocity is an impulse in the base frame, applied here exactly as the
+    /// drive's own kinks are. No allocation.
+    pub fn scene_changed(
+        &mut self,
+        old_drive: DriveState,
+        old_base: &BaseMotion,
+        new: &Scene,
+        t: f64,
+    ) {
+        self.base_cache.set(None);
+        self.drive_end = (f64::NAN, DriveState::default());
+        self.f_valid = false;
+        if let Phase::Free {
+            last_clear, ignore, ..
+        } = self.phase
+        {
+            // Speeds changed: the safe interval of the contact search is stale.
+            self.phase = Phase::Free {
+                next_check: t,
+                last_clear,
+                ignore,
+            };
+        }
+        if !self.started {
+            // Not started yet: the start applies the velocity of the new scene from rest.
+            return;
+        }
+        let b0 = self.base_from(old_base, old_drive, t);
+        let b1 = self.base_state(new, t);
+        self.base_cache.set(None);
+        let (s, c) = b1.angle.sin_cos();
+        let dv = [
+            b1.velocity[0] - b0.velocity[0],
+            b1.velocity[1] - b0.velocity[1],
+        ];
+        let dv_perp = (-s * dv[0] + c * dv[1]) / self.l;
+        let dr = b1.rate - b0.rate;
+        if dr != 0.0 || dv_perp != 0.0 {
+            self.apply_base_jump(new, t, dr, dv_perp);
+        }
+    }
+
+    /// Returns the whisker to rest (undeflected, no vibration, free) at the step boundary `t`;
+    /// a whisker that is then inside an obstacle lands on it at the next step.
+    pub fn reset(&mut self, t: f64) {
+        self.base_cache.set(None);
+        self.interp_cache.set(None);
+        self.f_valid = false;
+        self.phase = Phase::Free {
+            next_check: t,
+            last_clear: t,
+            ignore: None,
+        };
+        self.released = None;
+        self.second = false;
+        self.set_free_basis();
+        for i in 0..self.state.q.len() {
+            self.state.q[i] = 0.0;
+            self.state.qd[i] = 0.0;
+        }
+    }
+
+    /// A jump of the base's turning rate `dr` [rad/s] and of its normal velocity `dv_perp`
+    /// [reduced: L/s] at t: the frame's impulse on the modes, and in contact the jump of the
+    /// quasi-static velocity (the track restarts at t).
+    fn apply_base_jump(&mut self, scene: &Scene, t: f64, dr: f64, dv_perp: f64) {
         self.f_valid = false;
         self.interp_cache.set(None);
         for i in 0..self.basis.len() {
-            self.state.qd[i] -= dr * self.proj.rotation[i];
+            self.state.qd[i] -= dr * self.proj.rotation[i] + dv_perp * self.proj.translation[i];
         }
         if let Phase::Contact(st) = self.phase {
             // Old quasi-static velocity just before t (interpolated on the old rates), new one
@@ -1217,8 +1336,10 @@ impl WhiskerSim {
             } else {
                 f64::INFINITY
             };
-            // Never step past the safe time; recheck at least every step when close.
-            next_check = tc + safe.max(1e-3 * self.params.dt);
+            // Never step past the safe time, but recheck at most once per step: a penetration
+            // found at the next check is located back in time by bisection, and no whisker
+            // point moves more than a few tens of µm in a step.
+            next_check = tc + safe.max(self.params.dt);
             if !next_check.is_finite() {
                 next_check = f64::INFINITY;
                 break;
@@ -1741,11 +1862,27 @@ impl WhiskerSim {
         // The next knot lies `interval` steps ahead on the step grid (deterministic placement).
         let ta = st.a.t;
         let grid = (ta / dt + 1e-9).floor();
-        let tb = (grid + st.interval.max(1) as f64) * dt;
-        let warm = extrapolate(&st.a, tb);
         self.f_valid = false;
         self.interp_cache.set(None);
-        match self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tb, warm) {
+        let (tb, solved) = loop {
+            let tb = (grid + st.interval.max(1) as f64) * dt;
+            let warm = extrapolate(&st.a, tb);
+            let r = self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tb, warm);
+            // A knot far off the predictor may sit on another branch of solutions (Newton
+            // jumped): retry closer before accepting it.
+            if let (Ok(kb), true) = (&r, st.interval > 1) {
+                let h = tb - ta;
+                let m_scale = kb.q[Q_M0].abs().max(0.01 * self.l);
+                let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
+                let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
+                if e_m.max(e_s) > 8.0 * self.params.statics_tolerance.max(1e-3) {
+                    st.interval = (st.interval / 4).max(1);
+                    continue;
+                }
+            }
+            break (tb, r);
+        };
+        match solved {
             Ok(kb) => {
                 // Step-size control: the error of the linear predictor measures how curved the
                 // path is; the cubic Hermite interpolant between knots is far more accurate than

@@ -1,0 +1,191 @@
+//! [`Frame`]: what leaves the physics thread at every publish tick, and the bounded queue that
+//! carries frames to one outlet thread without allocating, locking or blocking.
+//!
+//! A [`FrameLink`] is two wait-free single-producer single-consumer rings: full frames toward
+//! the outlet, empty frames back. Every frame is allocated once, when the link is made; the
+//! physics thread fills a returned one in place. When the outlet is slow and none has come
+//! back, that frame is dropped for that outlet and counted — the physics never waits.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::Thread;
+use std::time::Duration;
+
+use crate::engine::command::AppliedCommand;
+use crate::model::simulation::WhiskerSample;
+
+/// Most commands one frame records (more wait for the next frame before they are applied).
+pub const MAX_COMMANDS_PER_FRAME: usize = 256;
+
+/// One published tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Physics ticks done when the frame was taken (its simulated time is `tick·dt`).
+    pub tick: u64,
+    /// Simulated time [ns].
+    pub sim_time_ns: u64,
+    /// Wall-clock time of publication, since the Unix epoch [ns].
+    pub wall_time_ns: u64,
+    /// Per whisker, in configuration order (world frame, SI units).
+    pub samples: Vec<WhiskerSample>,
+    /// Commands applied since the previous frame, with their ticks.
+    pub commands: Vec<AppliedCommand>,
+}
+
+impl Frame {
+    /// An empty frame with room for `whiskers` samples and the command log.
+    pub fn with_capacity(whiskers: usize) -> Self {
+        Self {
+            tick: 0,
+            sim_time_ns: 0,
+            wall_time_ns: 0,
+            samples: Vec::with_capacity(whiskers),
+            commands: Vec::with_capacity(MAX_COMMANDS_PER_FRAME),
+        }
+    }
+}
+
+/// The physics thread's end of a link.
+pub struct FrameSender {
+    full: rtrb::Producer<Frame>,
+    empty: rtrb::Consumer<Frame>,
+    dropped: Arc<AtomicU64>,
+    consumer: Option<Thread>,
+}
+
+/// The outlet thread's end of a link.
+pub struct FrameReceiver {
+    full: rtrb::Consumer<Frame>,
+    empty: rtrb::Producer<Frame>,
+}
+
+/// Makes a link holding `depth` frames of `whiskers` samples.
+pub fn link(depth: usize, whiskers: usize) -> (FrameSender, FrameReceiver) {
+    let depth = depth.max(1);
+    let (full_tx, full_rx) = rtrb::RingBuffer::new(depth);
+    let (mut empty_tx, empty_rx) = rtrb::RingBuffer::new(depth);
+    for _ in 0..depth {
+        // Cannot fail: the ring has room for exactly `depth`.
+        let _ = empty_tx.push(Frame::with_capacity(whiskers));
+    }
+    (
+        FrameSender {
+            full: full_tx,
+            empty: empty_rx,
+            dropped: Arc::new(AtomicU64::new(0)),
+            consumer: None,
+        },
+        FrameReceiver {
+            full: full_rx,
+            empty: empty_tx,
+        },
+    )
+}
+
+impl FrameSender {
+    /// The thread to wake when a frame is queued.
+    pub fn wake(&mut self, consumer: Thread) {
+        self.consumer = Some(consumer);
+    }
+
+    /// Frames dropped so far because the outlet had none free (a shared counter).
+    pub fn dropped(&self) -> Arc<AtomicU64> {
+        self.dropped.clone()
+    }
+
+    /// Fills a free frame with `fill` and queues it; returns false (and counts a drop) when
+    /// the outlet has no free frame. No allocation as long as `fill` stays within the frame's
+    /// capacities.
+    pub fn publish(&mut self, fill: impl FnOnce(&mut Frame)) -> bool {
+        let Ok(mut f) = self.empty.pop() else {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        };
+        fill(&mut f);
+        // Cannot fail: frames circulate between the two rings of equal capacity.
+        let ok = self.full.push(f).is_ok();
+        if let Some(t) = &self.consumer {
+            t.unpark();
+        }
+        ok
+    }
+}
+
+impl Drop for FrameSender {
+    fn drop(&mut self) {
+        // Wake the consumer so that it sees the link closed and drains.
+        if let Some(t) = &self.consumer {
+            t.unpark();
+        }
+    }
+}
+
+/// What [`FrameReceiver::recv`] found.
+pub enum Received {
+    /// A frame; hand it back with [`FrameReceiver::recycle`].
+    Frame(Frame),
+    /// Nothing yet.
+    Idle,
+    /// The sender is gone and every frame has been taken.
+    Closed,
+}
+
+impl FrameReceiver {
+    /// The next frame, waiting at most `timeout` (parked; the sender wakes this thread).
+    pub fn recv(&mut self, timeout: Duration) -> Received {
+        if let Ok(f) = self.full.pop() {
+            return Received::Frame(f);
+        }
+        if self.full.is_abandoned() {
+            return Received::Closed;
+        }
+        std::thread::park_timeout(timeout);
+        match self.full.pop() {
+            Ok(f) => Received::Frame(f),
+            Err(_) if self.full.is_abandoned() && self.full.is_empty() => Received::Closed,
+            Err(_) => Received::Idle,
+        }
+    }
+
+    /// Returns a frame for reuse.
+    pub fn recycle(&mut self, f: Frame) {
+        let _ = self.empty.push(f);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slow_outlet_loses_frames_but_never_blocks_the_sender() {
+        let (mut tx, mut rx) = link(2, 3);
+        let mut published = 0;
+        for k in 0..5u64 {
+            if tx.publish(|f| f.tick = k) {
+                published += 1;
+            }
+        }
+        assert_eq!(published, 2);
+        assert_eq!(tx.dropped().load(Ordering::Relaxed), 3);
+        let Received::Frame(f) = rx.recv(Duration::ZERO) else {
+            panic!("a frame")
+        };
+        assert_eq!(f.tick, 0);
+        rx.recycle(f);
+        assert!(tx.publish(|f| f.tick = 9));
+        drop(tx);
+        let mut seen = vec![];
+        loop {
+            match rx.recv(Duration::ZERO) {
+                Received::Frame(f) => {
+                    seen.push(f.tick);
+                    rx.recycle(f);
+                }
+                Received::Idle => {}
+                Received::Closed => break,
+            }
+        }
+        assert_eq!(seen, vec![1, 9]);
+    }
+}

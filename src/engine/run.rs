@@ -1,0 +1,391 @@
+//! [`Engine`]: the loop of design §4. One thread owns simulated time: at the start of every
+//! batch of ticks it applies pending commands, then steps all whiskers up to the next publish
+//! tick (or the lockstep budget), paces the frame to the wall clock (`realtime`), and hands it
+//! to every outlet's queue. Per tick nothing allocates, locks, logs or does I/O; a slow outlet
+//! loses frames (counted), it never slows the physics.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime};
+
+use crate::config::ClockKind;
+use crate::engine::clock::{LatenessHistogram, Pacer};
+use crate::engine::command::{
+    AppliedCommand, Command, CommandInbox, CommandSender, Refusal, MAX_PER_BATCH,
+};
+use crate::engine::frame::{self, FrameSender, MAX_COMMANDS_PER_FRAME};
+use crate::engine::stepper::Stepper;
+use crate::outlets::{self, Outlet, OutletReport};
+
+/// Frames each outlet's queue holds by default.
+pub const DEFAULT_QUEUE_DEPTH: usize = 256;
+
+/// Live counters, readable from any thread while the engine runs (for a status line).
+#[derive(Debug, Default)]
+pub struct LiveStats {
+    /// Physics ticks done.
+    pub ticks: AtomicU64,
+    /// Frames published.
+    pub frames: AtomicU64,
+    /// Realtime: batches that ended after their deadline.
+    pub overruns: AtomicU64,
+    /// Realtime: the largest lateness so far [ns].
+    pub max_lateness_ns: AtomicU64,
+    /// Realtime: the last lateness [ns].
+    pub last_lateness_ns: AtomicU64,
+    /// Commands applied.
+    pub commands_applied: AtomicU64,
+    /// Commands refused at their tick.
+    pub commands_refused: AtomicU64,
+    /// Frames dropped, summed over outlets.
+    pub dropped: AtomicU64,
+    /// The loop is paused or waiting for step commands.
+    pub idle: AtomicBool,
+}
+
+/// What a run did.
+#[derive(Debug)]
+pub struct RunReport {
+    /// Physics ticks done.
+    pub ticks: u64,
+    /// Frames published.
+    pub frames: u64,
+    /// Simulated time [s].
+    pub sim_time_s: f64,
+    /// Wall time of the loop [s].
+    pub wall_s: f64,
+    /// Realtime: lateness of every publication.
+    pub lateness: Option<LatenessHistogram>,
+    /// Realtime: overruns.
+    pub overruns: u64,
+    /// Per outlet: its report and the frames it lost.
+    pub outlets: Vec<(OutletReport, u64)>,
+    /// Commands: accepted into queues, rejected invalid, rejected by a full queue, applied,
+    /// refused at their tick.
+    pub commands: [u64; 5],
+    /// The log of every command applied, with its tick.
+    pub command_log: Vec<AppliedCommand>,
+    /// Whether the run ended on a stop request (SIGINT/SIGTERM or [`Engine::stop_flag`]).
+    pub stopped: bool,
+}
+
+/// The engine: a stepper, its clock, its command inbox and its outlets.
+pub struct Engine {
+    stepper: Stepper,
+    inbox: CommandInbox,
+    links: Vec<(FrameSender, Arc<AtomicU64>)>,
+    handles: Vec<JoinHandle<OutletReport>>,
+    described: Vec<String>,
+    stop: Arc<AtomicBool>,
+    live: Arc<LiveStats>,
+    clock: ClockKind,
+    end_tick: Option<u64>,
+    physics_rate_hz: u64,
+    schedule: Vec<AppliedCommand>,
+    next_scheduled: usize,
+    pending: Vec<AppliedCommand>,
+    log: Vec<AppliedCommand>,
+    paused: bool,
+    step_budget: u64,
+    pacer: Option<Pacer>,
+    started: Option<Instant>,
+    frames: u64,
+}
+
+impl Engine {
+    /// An engine over `stepper`, with `clock`, stopping after `duration_s` of simulated time
+    /// (None: until stopped).
+    pub fn new(
+        stepper: Stepper,
+        clock: ClockKind,
+        duration_s: Option<f64>,
+        physics_rate_hz: u32,
+    ) -> Self {
+        let inbox = CommandInbox::new(stepper.validator());
+        Self {
+            end_tick: duration_s.map(|d| (d * physics_rate_hz as f64).round() as u64),
+            stepper,
+            inbox,
+            links: Vec::new(),
+            handles: Vec::new(),
+            described: Vec::new(),
+            stop: Arc::new(AtomicBool::new(false)),
+            live: Arc::new(LiveStats::default()),
+            clock,
+            physics_rate_hz: physics_rate_hz as u64,
+            schedule: Vec::new(),
+            next_scheduled: 0,
+            pending: Vec::with_capacity(MAX_COMMANDS_PER_FRAME),
+            log: Vec::with_capacity(4096),
+            paused: false,
+            step_budget: 0,
+            pacer: None,
+            started: None,
+            frames: 0,
+        }
+    }
+
+    /// A new command queue into this engine (take them all before running).
+    pub fn command_sender(&mut self) -> CommandSender {
+        self.inbox.sender()
+    }
+
+    /// Commands to apply at given ticks (a recorded run replayed), in tick order; each is
+    /// applied at the start of its tick, before any queued command.
+    pub fn schedule(&mut self, mut commands: Vec<AppliedCommand>) {
+        commands.sort_by_key(|c| c.tick);
+        self.schedule = commands;
+        self.next_scheduled = 0;
+    }
+
+    /// Runs `outlet` on its own thread behind a queue of `depth` frames.
+    pub fn add_outlet(&mut self, outlet: Box<dyn Outlet>, depth: usize) -> std::io::Result<()> {
+        let (mut tx, rx) = frame::link(depth, self.stepper.frame().len());
+        self.described.push(outlet.describe());
+        let h = outlets::spawn(outlet, rx)?;
+        tx.wake(h.thread().clone());
+        let dropped = tx.dropped();
+        self.links.push((tx, dropped));
+        self.handles.push(h);
+        Ok(())
+    }
+
+    /// What the outlets publish to (one line each).
+    pub fn outlet_descriptions(&self) -> &[String] {
+        &self.described
+    }
+
+    /// Setting this flag ends the run at the next batch boundary (signal handlers set it).
+    pub fn stop_flag(&self) -> Arc<AtomicBool> {
+        self.stop.clone()
+    }
+
+    /// Live counters.
+    pub fn live(&self) -> Arc<LiveStats> {
+        self.live.clone()
+    }
+
+    /// The stepper (whiskers, scene, last frame).
+    pub fn stepper(&self) -> &Stepper {
+        &self.stepper
+    }
+
+    fn sim_ns(&self, tick: u64) -> u64 {
+        ((tick as u128 * 1_000_000_000) / self.physics_rate_hz as u128) as u64
+    }
+
+    /// Applies one command at the current tick; records it.
+    fn apply(&mut self, c: Command) {
+        let tick = self.stepper.tick();
+        let refused = match c {
+            Command::Pause => {
+                self.paused = true;
+                None
+            }
+            Command::Resume => {
+                if self.paused {
+                    self.paused = false;
+                    let now = self.sim_ns(tick);
+                    if let Some(p) = &mut self.pacer {
+                        p.rebase(now);
+                    }
+                }
+                None
+            }
+            Command::Step { ticks } => {
+                if self.clock == ClockKind::Lockstep {
+                    self.step_budget = self.step_budget.saturating_add(ticks);
+                    None
+                } else {
+                    Some(Refusal::StepNotLockstep)
+                }
+            }
+            other => self.stepper.apply(&other).err(),
+        };
+        let a = AppliedCommand {
+            tick,
+            command: c,
+            refused,
+        };
+        if refused.is_some() {
+            self.live.commands_refused.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.live.commands_applied.fetch_add(1, Ordering::Relaxed);
+        }
+        self.pending.push(a);
+        if self.log.len() < self.log.capacity() {
+            self.log.push(a);
+        }
+    }
+
+    /// Applies the commands due at the current tick: scheduled ones, then queued ones (at most
+    /// [`MAX_PER_BATCH`], and never more than a frame can record).
+    fn take_commands(&mut self) {
+        let tick = self.stepper.tick();
+        while self.next_scheduled < self.schedule.len()
+            && self.schedule[self.next_scheduled].tick <= tick
+            && self.pending.len() < MAX_COMMANDS_PER_FRAME
+        {
+            let c = self.schedule[self.next_scheduled].command;
+            self.next_scheduled += 1;
+            self.apply(c);
+        }
+        let mut taken = 0;
+        while taken < MAX_PER_BATCH && self.pending.len() < MAX_COMMANDS_PER_FRAME {
+            let Some(c) = self.inbox.pop() else { break };
+            self.apply(c);
+            taken += 1;
+        }
+    }
+
+    /// Runs batches until `end_tick` ticks are done, the configured duration ends or a stop is
+    /// requested; returns whether a stop was requested. Can be called repeatedly. No
+    /// allocation once running.
+    pub fn run_until(&mut self, end_tick: Option<u64>) -> bool {
+        if self.started.is_none() {
+            self.started = Some(Instant::now());
+        }
+        if self.clock == ClockKind::Realtime && self.pacer.is_none() {
+            self.pacer = Some(Pacer::new(self.sim_ns(self.stepper.tick())));
+        }
+        let end = match (end_tick, self.end_tick) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        loop {
+            if self.stop.load(Ordering::Relaxed) {
+                return true;
+            }
+            let tick = self.stepper.tick();
+            if end.is_some_and(|e| tick >= e) {
+                return false;
+            }
+            self.take_commands();
+            let mut n = self.stepper.ticks_to_publish();
+            let idle = match self.clock {
+                ClockKind::Lockstep => self.step_budget == 0,
+                _ => self.paused,
+            };
+            if idle {
+                self.live.idle.store(true, Ordering::Relaxed);
+                std::thread::sleep(Duration::from_micros(100));
+                continue;
+            }
+            self.live.idle.store(false, Ordering::Relaxed);
+            if self.clock == ClockKind::Lockstep {
+                n = n.min(self.step_budget);
+            }
+            if let Some(e) = end {
+                n = n.min(e - tick);
+            }
+            if let Some(next) = self.schedule.get(self.next_scheduled) {
+                if next.tick > tick {
+                    n = n.min(next.tick - tick);
+                }
+            }
+            let published = self.stepper.advance(n);
+            let done = self.stepper.tick() - tick;
+            if self.clock == ClockKind::Lockstep {
+                self.step_budget -= done;
+            }
+            self.live
+                .ticks
+                .store(self.stepper.tick(), Ordering::Relaxed);
+            if published {
+                self.publish();
+            }
+        }
+    }
+
+    fn publish(&mut self) {
+        let tick = self.stepper.tick();
+        let sim_ns = self.sim_ns(tick);
+        if let Some(p) = &mut self.pacer {
+            let late = p.wait(sim_ns);
+            self.live.last_lateness_ns.store(late, Ordering::Relaxed);
+            self.live.max_lateness_ns.fetch_max(late, Ordering::Relaxed);
+            self.live.overruns.store(p.overruns, Ordering::Relaxed);
+        }
+        let wall_ns = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let samples = self.stepper.frame();
+        let commands = &self.pending[..];
+        let mut dropped = 0;
+        for (link, d) in &mut self.links {
+            link.publish(|f| {
+                f.tick = tick;
+                f.sim_time_ns = sim_ns;
+                f.wall_time_ns = wall_ns;
+                f.samples.clear();
+                f.samples.extend_from_slice(samples);
+                f.commands.clear();
+                f.commands.extend_from_slice(commands);
+            });
+            dropped += d.load(Ordering::Relaxed);
+        }
+        self.live.dropped.store(dropped, Ordering::Relaxed);
+        self.pending.clear();
+        self.frames += 1;
+        self.live.frames.store(self.frames, Ordering::Relaxed);
+    }
+
+    /// Runs to the end (duration or stop), then closes every outlet and waits for it to drain
+    /// and finish.
+    pub fn run(mut self) -> RunReport {
+        let stopped = self.run_until(None);
+        self.finish(stopped)
+    }
+
+    /// Closes the outlets (they drain and finish) and reports.
+    pub fn finish(mut self, stopped: bool) -> RunReport {
+        let wall_s = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        let drops: Vec<u64> = self
+            .links
+            .iter()
+            .map(|(_, d)| d.load(Ordering::Relaxed))
+            .collect();
+        self.links.clear(); // closes the links: outlets drain and finish
+        let outlets = self
+            .handles
+            .drain(..)
+            .zip(drops)
+            .map(|(h, d)| {
+                let name = h.thread().name().unwrap_or("outlet").to_string();
+                let r = h.join().unwrap_or_else(|_| OutletReport {
+                    name,
+                    frames: 0,
+                    error: Some(outlets::OutletError::Other {
+                        outlet: "outlet".into(),
+                        message: "the outlet thread panicked".into(),
+                    }),
+                });
+                (r, d)
+            })
+            .collect();
+        let c = self.inbox.counters();
+        let (lateness, overruns) = match self.pacer.take() {
+            Some(p) => (Some(p.lateness), p.overruns),
+            None => (None, 0),
+        };
+        RunReport {
+            ticks: self.stepper.tick(),
+            frames: self.frames,
+            sim_time_s: self.stepper.time(),
+            wall_s,
+            lateness,
+            overruns,
+            outlets,
+            commands: [
+                c.accepted.load(Ordering::Relaxed),
+                c.invalid.load(Ordering::Relaxed),
+                c.flooded.load(Ordering::Relaxed),
+                self.live.commands_applied.load(Ordering::Relaxed),
+                self.live.commands_refused.load(Ordering::Relaxed),
+            ],
+            command_log: std::mem::take(&mut self.log),
+            stopped,
+        }
+    }
+}
