@@ -578,6 +578,11 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
                     t.insert((*name).to_string(), value);
                     return Ok(());
                 }
+                if matches!(path[k + 1], Seg::Index(_)) && !t.contains_key(*name) {
+                    return Err(format!(
+                        "there is no `{name}` array to index (the file defines none)"
+                    ));
+                }
                 t.entry(name.to_string())
                     .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             }

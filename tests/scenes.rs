@@ -75,3 +75,59 @@ fn touching_a_second_obstacle_raises_the_second_contact_flag() {
     assert!(seen.contains(&PhaseKind::Rolling), "{seen:?}");
     assert_ne!(flags & flag::SECOND_CONTACT, 0, "flags {flags:#x}");
 }
+
+fn build_text(text: &str) -> Result<whisker_emu::scenario::Built, String> {
+    let s = Scenario::from_toml(text, "preset").map_err(|e| e.to_string())?;
+    build(
+        &s,
+        &Origin {
+            name: "preset".into(),
+            dir: ".".into(),
+        },
+    )
+    .map_err(|e| e.to_string())
+}
+
+#[test]
+fn presets_mix_with_single_whiskers_and_are_overridden_by_name() {
+    let b = build_text(
+        "[array]\npreset = \"rat-both\"\ntip_ratio = 0.04\n\
+         [[whiskers]]\nname = \"L_C1\"\nrest_angle_deg = 50.0\nbase_radius_um = 100.0\n\
+         [[whiskers]]\nname = \"extra\"\nlength_mm = 20\nbase_radius_um = 30\n",
+    )
+    .unwrap();
+    assert_eq!(b.whiskers.len(), 55);
+    assert_eq!(b.whiskers[54].name, "extra");
+    let rc1 = b.whiskers.iter().find(|w| w.name == "R_C1").unwrap();
+    let lc1 = b.whiskers.iter().find(|w| w.name == "L_C1").unwrap();
+    assert!(!rc1.mirrored && lc1.mirrored);
+    // Published values: C1 is 52.8 mm long with a 0.1796 mm base diameter.
+    assert!((rc1.whisker.params().length_m - 52.8e-3).abs() < 1e-12);
+    assert!((rc1.whisker.params().base_radius_m - 89.8e-6).abs() < 1e-12);
+    assert!((rc1.whisker.s_tip() - 0.04).abs() < 1e-12);
+    // The override changed the rest angle (given in the world: the left whisker is set up in
+    // its mirrored frame) and the base radius, keeping the preset's tip ratio and length.
+    assert!((lc1.rest_angle_rad - (-50f64).to_radians()).abs() < 1e-12);
+    assert!((lc1.whisker.params().base_radius_m - 100e-6).abs() < 1e-12);
+    assert!((lc1.whisker.s_tip() - 0.04).abs() < 1e-12);
+    assert_eq!(lc1.whisker.params().length_m, rc1.whisker.params().length_m);
+    // Row planes: every whisker of a row shares one plane height.
+    let row_c: Vec<f64> = b
+        .whiskers
+        .iter()
+        .filter(|w| w.name.starts_with("R_C"))
+        .map(|w| w.plane_height_m)
+        .collect();
+    assert!(row_c.windows(2).all(|p| p[0] == p[1]));
+    // Curvature comes from the table (C1: 0.00694 /mm).
+    assert!((rc1.curvature_per_m - 6.94).abs() < 1e-9);
+    // A name that is not a preset whisker must be a complete whisker.
+    let e = build_text(
+        "[array]\npreset = \"rat-right\"\n[[whiskers]]\nname = \"R_Z9\"\nrest_angle_deg = 3\n",
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("whiskers[0].length_mm") && e.contains("required"),
+        "{e}"
+    );
+}

@@ -232,7 +232,13 @@ impl Engine {
             self.apply(c);
         }
         let mut taken = 0;
+        let lockstep = self.clock == ClockKind::Lockstep;
         while taken < MAX_PER_BATCH && self.pending.len() < MAX_COMMANDS_PER_FRAME {
+            // In lockstep, commands are taken in order with the steps: what follows a step
+            // applies when that step is done.
+            if lockstep && self.step_budget > 0 {
+                break;
+            }
             let Some(c) = self.inbox.pop() else { break };
             self.apply(c);
             taken += 1;

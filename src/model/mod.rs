@@ -9,4 +9,5 @@ pub mod modes;
 pub mod quadrature;
 pub mod simulation;
 pub mod statics;
+pub mod trig;
 pub mod whisker;

@@ -61,12 +61,12 @@ type Full = [f64; 17];
 fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
     let s = 1.0 - sigma;
     let inv_s4 = 1.0 / (s * s * s * s);
-    let (sp, cp) = z[2].sin_cos();
+    let (sp, cp) = crate::model::trig::sin_cos(z[2]);
     let (fx, fy) = (shot.force[0], shot.force[1]);
     let c_int = if shot.curvature == 0.0 {
         0.0
     } else {
-        let cphi = z[16].cos();
+        let cphi = crate::model::trig::cos(z[16]);
         2.0 * shot.curvature * cphi * cphi * cphi
     };
     let mut d = [0.0; 17];

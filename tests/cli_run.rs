@@ -1,0 +1,125 @@
+//! `whisker-emu run` as a user starts it: the embedded default in real time, stopped by
+//! SIGTERM or SIGINT — exit status 0, every outlet drained and closed; and `config explain`.
+
+use std::io::Read;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_whisker-emu"))
+}
+
+fn stop_with(signal: &str) {
+    let dir = std::env::temp_dir().join(format!("whisker-emu-run-{signal}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let csv = dir.join("frames.csv");
+    let mut child = bin()
+        .arg("run")
+        .arg("--set")
+        .arg("outlets.csv.enabled=true")
+        .arg("--set")
+        .arg(format!("outlets.csv.path={:?}", csv.display().to_string()))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until frames are being written, then let it run a little longer.
+    let start = Instant::now();
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 200_000 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no frames written"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "run exited early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "{err}");
+    assert!(err.contains("stopped:"), "{err}");
+    assert!(err.contains("csv:") && err.contains("0 dropped"), "{err}");
+    // The CSV is complete: the header, then 27 whole rows per frame, ending in a newline.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.ends_with('\n'));
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("t_s,whisker,phase"));
+    let rows = lines.len() - 1;
+    assert!(rows >= 27 * 10 && rows % 27 == 0, "{rows} rows");
+    let cols = lines[0].split(',').count();
+    assert!(lines.iter().all(|l| l.split(',').count() == cols));
+    let frames_written: usize = err
+        .lines()
+        .find(|l| l.trim_start().starts_with("csv:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert_eq!(frames_written * 27, rows);
+    assert!(dir.join("frames.commands.csv").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sigterm_stops_run_cleanly_with_exit_0() {
+    stop_with("TERM");
+}
+
+#[test]
+fn sigint_stops_run_cleanly_with_exit_0() {
+    stop_with("INT");
+}
+
+#[test]
+fn run_says_what_it_publishes_and_finishes_a_set_duration() {
+    let out = bin()
+        .args(["run", "config/pole.toml", "--duration", "0.05"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("config/pole.toml") && err.contains("1 whiskers"),
+        "{err}"
+    );
+    assert!(err.contains("publishing:"), "{err}");
+    assert!(err.contains("done: 1000 ticks, 50 frames"), "{err}");
+}
+
+#[test]
+fn config_explain_documents_every_key() {
+    let out = bin().args(["config", "explain"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for key in [
+        "simulation.physics_rate_hz",
+        "array.preset",
+        "whiskers[].side",
+        "whisking.phase_deg",
+        "obstacles[].height_range_mm",
+        "outlets.ros2.discovery",
+        "record.compression",
+    ] {
+        assert!(text.contains(key), "{key} missing");
+    }
+    let out = bin()
+        .args(["config", "explain", "obstacles[2]"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("obstacles[].friction") && !text.contains("simulation."));
+    let out = bin()
+        .args(["config", "explain", "nonsense"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
