@@ -8,7 +8,7 @@ use crate::config::{
     WhiskingConfig, DEFAULT_TIP_RATIO,
 };
 use crate::model::array::{self, Preset, Side};
-use crate::model::contact::Obstacle;
+use crate::model::contact::{Obstacle, Probe, RestPolyline};
 use crate::model::drive::{BaseMotion, CommandedDrive, Drive, Trajectory};
 use crate::model::modes::MAX_MODES;
 use crate::model::simulation::{Scene, SimParams, WhiskerSetup};
@@ -223,6 +223,37 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
     }
 
     let drive = drive(origin, &scenario.whisking)?;
+    // No whisker may start inside an obstacle: the model starts every whisker at rest and free.
+    let start_angle = drive.state(0.0).angle;
+    let mirrored_obstacles: Vec<Obstacle> = obstacles.iter().map(Obstacle::mirrored).collect();
+    for (w, e) in whiskers.iter().zip(&entries) {
+        let rest = RestPolyline::new(w.curvature_per_m, w.whisker.params().length_m, 96);
+        let mut world = Vec::new();
+        rest.placed(w.base_offset_m, w.rest_angle_rad + start_angle, &mut world);
+        let seen = if w.mirrored {
+            &mirrored_obstacles
+        } else {
+            &obstacles
+        };
+        for (oi, o) in seen.iter().enumerate() {
+            let probe = Probe {
+                obstacle: o,
+                world: &world,
+                rest: &rest,
+                t: 0.0,
+            };
+            if o.visible_at(w.plane_height_m) && probe.penetrates() {
+                return Err(invalid(
+                    origin,
+                    format!("obstacles[{oi}]"),
+                    format!(
+                        "whisker `{}` ({}) lies inside it at t = 0 (at its rest angle plus the drive's start angle {:.1}°); whiskers start free: move the obstacle, or start the drive retracted (e.g. whisking.phase_deg = -90)",
+                        w.name, e.key, start_angle.to_degrees()
+                    ),
+                ));
+            }
+        }
+    }
     let (command_max_rate, command_range) = match &drive {
         Drive::Command(c) => (c.max_rate, c.range),
         _ => (

@@ -85,6 +85,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("inverted height range", ob("kind = \"circle\"\ncenter_mm = [0, 20]\nradius_mm = 1.0\nheight_range_mm = [5, -5]"), vec!["obstacles[0].height_range_mm"]),
         ("obstacle over the base", ob("kind = \"circle\"\ncenter_mm = [0, 0]\nradius_mm = 2.0"), vec!["obstacles[0]", "base", "C1"]),
         ("wall over the base", ob("kind = \"wall\"\npoint_mm = [0, 5]\nnormal = [0, 1]"), vec!["obstacles[0]", "base"]),
+        ("whisker starts inside a pole", ob("kind = \"circle\"\ncenter_mm = [20, 0]\nradius_mm = 1.0"), vec!["obstacles[0]", "C1", "t = 0"]),
         // Outlets and recording.
         ("bad discovery", format!("{w}[outlets.ros2]\ndiscovery = \"internet\"\n"), vec!["outlets.ros2.discovery", "localhost"]),
         ("bad compression", format!("{w}[record]\ncompression = \"gzip\"\n"), vec!["record.compression", "zstd"]),

@@ -177,10 +177,10 @@ fn fast_lockstep_and_realtime_clocks_give_the_same_physics() {
 #[test]
 fn any_number_of_threads_gives_the_same_bits() {
     let text =         "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\n[array]\npreset = \"rat-both\"\n\
-         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 20.0\nphase_deg = -90.0\n\
+         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 25.0\nphase_deg = -90.0\n\
          [[obstacles]]\nkind = \"wall\"\npoint_mm = [38.0, 0.0]\nnormal = [-1.0, 0.0]\nfriction = 0.4\n\
-         [[obstacles]]\nkind = \"circle\"\ncenter_mm = [25.0, -30.0]\nradius_mm = 1.0\nfriction = 0.3\n\
-         [[obstacles]]\nkind = \"circle\"\ncenter_mm = [25.0, 30.0]\nradius_mm = 1.0\nfriction = 0.3\n";
+         [[obstacles]]\nkind = \"circle\"\ncenter_mm = [16.0, -15.0]\nradius_mm = 0.5\nfriction = 0.3\nheight_range_mm = [-0.5, 1.0]\n\
+         [[obstacles]]\nkind = \"circle\"\ncenter_mm = [16.0, 15.0]\nradius_mm = 0.5\nfriction = 0.3\nheight_range_mm = [-0.5, 1.0]\n";
     let b = built(text);
     assert_eq!(b.whiskers.len(), 54);
     let bank = Stepper::mode_bank(&b).unwrap();

@@ -131,3 +131,36 @@ fn presets_mix_with_single_whiskers_and_are_overridden_by_name() {
         "{e}"
     );
 }
+
+#[test]
+fn the_embedded_default_shows_contact_sliding_and_detachment_within_a_second() {
+    use whisker_emu::model::simulation::event;
+    let s = Scenario::from_toml(
+        whisker_emu::config::DEFAULT_TOML,
+        whisker_emu::config::DEFAULT_ORIGIN,
+    )
+    .unwrap();
+    let b = build(
+        &s,
+        &Origin {
+            name: "default".into(),
+            dir: ".".into(),
+        },
+    )
+    .unwrap();
+    assert_eq!(b.whiskers.len(), 27);
+    let mut st = Stepper::with_lanes(&b, Stepper::mode_bank(&b).unwrap(), 2).unwrap();
+    let (mut events, mut sliding, mut peak) = (0u32, false, 0.0f64);
+    while st.time() < 1.0 - 1e-9 {
+        st.advance(20);
+        for f in st.frame() {
+            events |= f.events;
+            sliding |= f.phase == PhaseKind::Sliding;
+            peak = peak.max(f.kappa_qs_per_m.abs());
+        }
+    }
+    assert_ne!(events & event::CONTACT, 0);
+    assert_ne!(events & event::DETACH, 0);
+    assert!(sliding, "no whisker slid");
+    assert!(peak > 1.0 && peak < 200.0, "peak |κ_qs| {peak} /m");
+}

@@ -253,12 +253,17 @@ pub mod flag {
     pub const SOLVE_FAILED: u32 = 4;
     /// ε lies outside the mode tables (clamped to them).
     pub const OUTSIDE_TABLE: u32 = 8;
+    /// A contact could not start with friction (a Painlevé-type jam: sliding with this μ would
+    /// need a pulling force, and the contact slips to first order so it cannot stick); it runs
+    /// frictionless.
+    pub const FRICTION_JAM: u32 = 16;
     /// Names in bit order.
-    pub const NAMES: [&str; 4] = [
+    pub const NAMES: [&str; 5] = [
         "large_deflection",
         "second_contact",
         "solve_failed",
         "outside_table",
+        "friction_jam",
     ];
 }
 
@@ -1419,7 +1424,12 @@ impl WhiskerSim {
             sigma: sigma0,
         };
         match self.solve_new_contact(scene, obstacle, feature, &spec, t, warm) {
-            Ok(k) => self.start_contact(scene, obstacle, feature, k),
+            Ok(k) => {
+                if k.spec.mu == 0.0 && spec.mu > 0.0 {
+                    self.flags |= flag::FRICTION_JAM;
+                }
+                self.start_contact(scene, obstacle, feature, k)
+            }
             Err(e) => self.fail(scene, t, e),
         }
     }
@@ -1835,7 +1845,15 @@ impl WhiskerSim {
             };
             spec.friction = Friction::Slide { dir };
         }
-        self.solve_knot(scene, obstacle, feature, &spec, t, k0.sol.x)
+        let kf = self.solve_knot(scene, obstacle, feature, &spec, t, k0.sol.x)?;
+        if kf.rates.normal < 0.0 && k0.rates.normal > 0.0 && kf.sol.normal.abs() < 1e-6 {
+            // Frictional jam: the contact presses without friction, but with friction leaning
+            // against its slip the force would have to pull. The quasi-static model has no
+            // answer (the contact slips to first order, so it cannot stick either); it goes on
+            // frictionless and the caller flags it.
+            return Ok(k0);
+        }
+        Ok(kf)
     }
 
     /// Adds the projection of a quasi-static jump on the current basis to the modal state.
@@ -2284,6 +2302,9 @@ impl WhiskerSim {
                 ..k.sol.x
             };
             if let Ok(nk) = self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm) {
+                if nk.spec.mu == 0.0 && spec.mu > 0.0 {
+                    self.flags |= flag::FRICTION_JAM;
+                }
                 if nk.sol.normal > 0.0
                     && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip + 1e-9)
                 {
@@ -2421,7 +2442,8 @@ impl WhiskerSim {
         self.flags &= !(flag::SECOND_CONTACT
             | flag::LARGE_DEFLECTION
             | flag::OUTSIDE_TABLE
-            | flag::SOLVE_FAILED);
+            | flag::SOLVE_FAILED
+            | flag::FRICTION_JAM);
         *out = s;
     }
 }
