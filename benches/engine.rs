@@ -1,6 +1,7 @@
 //! Array throughput on the fast clock: the both-sides rat array (54 whiskers), 20 kHz physics,
-//! 8 modes, whisking at 8 Hz (±20°) — in air, and against a wall 18 mm ahead of the snout that
-//! most whiskers touch during protraction. One iteration = one publish batch (20 ticks, 1 ms of
+//! 8 modes, whisking at 8 Hz between 70° of retraction and 20° of protraction — in air, and
+//! against a wall 12.6 mm ahead of the head's origin that 46 of the 54 whiskers touch during
+//! protraction (all are clear of it fully retracted, where the run starts). One iteration = one publish batch (20 ticks, 1 ms of
 //! simulated time) of the whole array on every core; the real-time factor is 1 ms divided by
 //! the time per iteration. The scene is advanced 0.25 s first (every whisker past its first
 //! contacts), and the measurement spans whole whisk cycles.
@@ -16,7 +17,7 @@ fn stepper(obstacles: &str, lanes: usize) -> Stepper {
     let text = format!(
         "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
          [array]\npreset = \"rat-both\"\n\
-         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 20.0\nphase_deg = -90.0\n{obstacles}"
+         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\noffset_deg = -25.0\nphase_deg = -90.0\n{obstacles}"
     );
     let s = Scenario::from_toml(&text, "bench").unwrap();
     let b = build(
@@ -36,7 +37,7 @@ fn stepper(obstacles: &str, lanes: usize) -> Stepper {
 }
 
 const WALL: &str =
-    "[[obstacles]]\nkind = \"wall\"\npoint_mm = [18.0, 0.0]\nnormal = [-1.0, 0.0]\nfriction = 0.4\n";
+    "[[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\nfriction = 0.4\n";
 
 fn throughput(c: &mut Criterion) {
     let lanes = std::thread::available_parallelism().map_or(1, |n| n.get());

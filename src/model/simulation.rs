@@ -1086,7 +1086,9 @@ impl WhiskerSim {
         self.forcing(scene, tb, false);
         self.f_valid = true;
         let n = self.basis.len();
-        if (h - self.params.dt).abs() <= 1e-12 * self.params.dt {
+        // A whole step (t1 − t0 differs from dt by rounding: ~1e-16·t, which outgrows 1e-12·dt
+        // after a fraction of a second) uses the precomputed propagator.
+        if (h - self.params.dt).abs() <= 1e-9 * self.params.dt {
             self.propagator.step(&mut self.state, &self.f0, &self.f1);
         } else {
             let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
