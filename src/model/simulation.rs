@@ -272,6 +272,10 @@ pub mod flag {
 /// branch there is unreliable); the whisker snaps instead.
 const MAX_DEFLECTION_RAD: f64 = 2.5;
 
+/// Smallest base moment (reduced, m₀ = κ·L) the knot spacing control measures errors against:
+/// 0.01, i.e. κ ≈ 0.3 /m on a 3 cm whisker (a lighter contact is controlled absolutely).
+const M0_SCALE_FLOOR: f64 = 0.01;
+
 /// How far ahead [physics steps] a new contact reads the direction in which it will slide when
 /// its first-order slip vanishes (see `solve_new_contact`).
 const START_LOOKAHEAD_STEPS: f64 = 2.0;
@@ -1892,7 +1896,7 @@ impl WhiskerSim {
             // jumped): retry closer before accepting it.
             if let (Ok(kb), true) = (&r, st.interval > 1) {
                 let h = tb - ta;
-                let m_scale = kb.q[Q_M0].abs().max(0.01 * self.l);
+                let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
                 let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
                 let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
                 if e_m.max(e_s) > 8.0 * self.params.statics_tolerance.max(1e-3) {
@@ -1909,7 +1913,7 @@ impl WhiskerSim {
                 // it. Grow the interval while it stays below `statics_tolerance` relative to the
                 // base moment (and absolute in ε), shrink it above.
                 let h = tb - ta;
-                let m_scale = kb.q[Q_M0].abs().max(0.01 * self.l);
+                let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
                 let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
                 let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
                 let e = e_m.max(e_s) / self.params.statics_tolerance;

@@ -45,8 +45,19 @@ fn k_cos(x: f64) -> f64 {
     w + (((1.0 - w) - hz) + z * r)
 }
 
+/// 1.5·2⁵²: adding and subtracting it rounds a double of magnitude below 2⁵¹ to the nearest
+/// integer (ties to even) in the default rounding mode, without a libm call.
+const ROUNDER: f64 = 6_755_399_441_055_744.0;
+
+/// Quadrant and reduced argument: `x = k·π/2 + y`, |y| ≤ π/4 (slightly more at ties).
+#[inline(always)]
+fn reduce(x: f64) -> (i64, f64) {
+    let k = (x * INV_PIO2 + ROUNDER) - ROUNDER;
+    ((k as i64) & 3, (x - k * PIO2_1) - k * PIO2_1T)
+}
+
 /// `(sin x, cos x)`.
-#[inline]
+#[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() <= std::f64::consts::FRAC_PI_4 {
         return (k_sin(x), k_cos(x));
@@ -54,10 +65,9 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.is_nan() || x.abs() > 1e5 {
         return x.sin_cos();
     }
-    let k = (x * INV_PIO2).round();
-    let y = (x - k * PIO2_1) - k * PIO2_1T;
+    let (q, y) = reduce(x);
     let (s, c) = (k_sin(y), k_cos(y));
-    match (k as i64) & 3 {
+    match q {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
@@ -66,9 +76,21 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 }
 
 /// `cos x`.
-#[inline]
+#[inline(always)]
 pub fn cos(x: f64) -> f64 {
-    sin_cos(x).1
+    if x.abs() <= std::f64::consts::FRAC_PI_4 {
+        return k_cos(x);
+    }
+    if x.is_nan() || x.abs() > 1e5 {
+        return x.cos();
+    }
+    let (q, y) = reduce(x);
+    match q {
+        0 => k_cos(y),
+        1 => -k_sin(y),
+        2 => -k_cos(y),
+        _ => k_sin(y),
+    }
 }
 
 #[cfg(test)]
@@ -100,5 +122,10 @@ mod tests {
             assert!((c - x.cos()).abs() <= 1e-15 * x.abs().max(1.0) * 1e-1 + 4.5e-16);
         }
         assert!(sin_cos(f64::NAN).0.is_nan());
+        let mut x = -20.0f64;
+        while x < 20.0 {
+            assert!((cos(x) - x.cos()).abs() <= 4.5e-16, "cos({x})");
+            x += 0.0137;
+        }
     }
 }
