@@ -59,19 +59,21 @@ fn throughput(c: &mut Criterion) {
             }
         }
         eprintln!("{name}: at most {touching} of 54 whiskers in contact at once");
-        g.bench_function(format!("{name}/{lanes}_threads"), |b| {
-            b.iter_custom(|iters| {
-                // A fresh copy of the scene per sample, advanced through whole batches.
-                let mut st = stepper(obstacles, lanes);
-                let start = Instant::now();
-                for _ in 0..iters {
-                    st.advance(20);
-                }
-                let el = start.elapsed();
-                std::hint::black_box(st.frame());
-                el.max(Duration::from_nanos(1))
-            })
-        });
+        for lanes in [1, lanes] {
+            g.bench_function(format!("{name}/{lanes}_threads"), |b| {
+                b.iter_custom(|iters| {
+                    // A fresh copy of the scene per sample, advanced through whole batches.
+                    let mut st = stepper(obstacles, lanes);
+                    let start = Instant::now();
+                    for _ in 0..iters {
+                        st.advance(20);
+                    }
+                    let el = start.elapsed();
+                    std::hint::black_box(st.frame());
+                    el.max(Duration::from_nanos(1))
+                })
+            });
+        }
     }
     g.finish();
 }

@@ -129,22 +129,25 @@ impl Stepper {
             let mut i = lane;
             while i < a.n {
                 // SAFETY: index i belongs to this lane only (see `Lanes`).
-                let (sim, out, ev, fl) = unsafe {
-                    (
-                        &mut *a.sims.add(i),
-                        &mut *a.work.add(i),
-                        &mut *a.events.add(i),
-                        &mut *a.flags.add(i),
-                    )
-                };
+                let sim = unsafe { &mut *a.sims.add(i) };
                 let sc = match (sim.setup().mirrored, mirror) {
                     (true, Some(m)) => m,
                     _ => scene,
                 };
+                // Work on locals and write the shared arrays once per batch: neighbouring
+                // whiskers belong to other lanes, and per-tick writes would bounce cache lines.
+                let mut out = WhiskerSample::default();
+                let (mut ev, mut fl) = (0u32, 0u32);
                 for tick in ticks {
-                    sim.step(sc, tick, out);
-                    *ev |= out.events;
-                    *fl |= out.flags;
+                    sim.step(sc, tick, &mut out);
+                    ev |= out.events;
+                    fl |= out.flags;
+                }
+                // SAFETY: as above.
+                unsafe {
+                    *a.work.add(i) = out;
+                    *a.events.add(i) |= ev;
+                    *a.flags.add(i) |= fl;
                 }
                 i += lanes;
             }
