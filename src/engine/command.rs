@@ -207,6 +207,8 @@ pub enum CommandError {
 pub enum Refusal {
     /// A step command outside the lockstep clock.
     StepNotLockstep,
+    /// Pause or resume under the lockstep clock (which only advances on steps anyway).
+    PauseLockstep,
 }
 
 impl Refusal {
@@ -214,6 +216,7 @@ impl Refusal {
     pub fn reason(self) -> &'static str {
         match self {
             Self::StepNotLockstep => "step commands need the lockstep clock",
+            Self::PauseLockstep => "pause and resume do not apply to the lockstep clock",
         }
     }
 }

@@ -51,7 +51,14 @@ pub struct FrameSender {
     empty: rtrb::Consumer<Frame>,
     dropped: Arc<AtomicU64>,
     consumer: Option<Thread>,
+    /// Commands of dropped frames, delivered with the next frames that get through.
+    carry: Vec<AppliedCommand>,
+    /// Commands lost because the carry-over was full as well.
+    commands_lost: Arc<AtomicU64>,
 }
+
+/// Commands of dropped frames one link keeps for later frames.
+pub const CARRY_CAPACITY: usize = 4096;
 
 /// The outlet thread's end of a link.
 pub struct FrameReceiver {
@@ -74,6 +81,8 @@ pub fn link(depth: usize, whiskers: usize) -> (FrameSender, FrameReceiver) {
             empty: empty_rx,
             dropped: Arc::new(AtomicU64::new(0)),
             consumer: None,
+            carry: Vec::with_capacity(CARRY_CAPACITY),
+            commands_lost: Arc::new(AtomicU64::new(0)),
         },
         FrameReceiver {
             full: full_rx,
@@ -93,15 +102,39 @@ impl FrameSender {
         self.dropped.clone()
     }
 
-    /// Fills a free frame with `fill` and queues it; returns false (and counts a drop) when
-    /// the outlet has no free frame. No allocation as long as `fill` stays within the frame's
-    /// capacities.
-    pub fn publish(&mut self, fill: impl FnOnce(&mut Frame)) -> bool {
+    /// Commands lost for this outlet (dropped frames whose commands did not fit the carry-over).
+    pub fn commands_lost(&self) -> Arc<AtomicU64> {
+        self.commands_lost.clone()
+    }
+
+    /// Fills a free frame with `fill` and queues it, with `commands` (and those of frames
+    /// dropped before, kept in a carry-over, oldest first); returns false (and counts a drop)
+    /// when the outlet has no free frame — its commands are then carried to the next frame.
+    /// No allocation as long as `fill` stays within the frame's capacities.
+    pub fn publish(&mut self, commands: &[AppliedCommand], fill: impl FnOnce(&mut Frame)) -> bool {
         let Ok(mut f) = self.empty.pop() else {
             self.dropped.fetch_add(1, Ordering::Relaxed);
+            let room = self.carry.capacity() - self.carry.len();
+            let keep = commands.len().min(room);
+            self.carry.extend_from_slice(&commands[..keep]);
+            self.commands_lost
+                .fetch_add((commands.len() - keep) as u64, Ordering::Relaxed);
             return false;
         };
         fill(&mut f);
+        f.commands.clear();
+        // Carried commands first (as many as fit), then this frame's; what does not fit waits.
+        let room = f.commands.capacity();
+        let from_carry = self.carry.len().min(room);
+        f.commands.extend_from_slice(&self.carry[..from_carry]);
+        self.carry.drain(..from_carry);
+        let fit = commands.len().min(room - from_carry);
+        f.commands.extend_from_slice(&commands[..fit]);
+        let rest = &commands[fit..];
+        let keep = rest.len().min(self.carry.capacity() - self.carry.len());
+        self.carry.extend_from_slice(&rest[..keep]);
+        self.commands_lost
+            .fetch_add((rest.len() - keep) as u64, Ordering::Relaxed);
         // Cannot fail: frames circulate between the two rings of equal capacity.
         let ok = self.full.push(f).is_ok();
         if let Some(t) = &self.consumer {
@@ -136,15 +169,27 @@ impl FrameReceiver {
         if let Ok(f) = self.full.pop() {
             return Received::Frame(f);
         }
-        if self.full.is_abandoned() {
-            return Received::Closed;
+        if let Some(r) = self.closed() {
+            return r;
         }
         std::thread::park_timeout(timeout);
-        match self.full.pop() {
-            Ok(f) => Received::Frame(f),
-            Err(_) if self.full.is_abandoned() && self.full.is_empty() => Received::Closed,
-            Err(_) => Received::Idle,
+        if let Ok(f) = self.full.pop() {
+            return Received::Frame(f);
         }
+        self.closed().unwrap_or(Received::Idle)
+    }
+
+    /// After the sender is gone: the frames it pushed last (visible only after the fence rtrb
+    /// asks for), then `Closed`.
+    fn closed(&mut self) -> Option<Received> {
+        if !self.full.is_abandoned() {
+            return None;
+        }
+        std::sync::atomic::fence(Ordering::Acquire);
+        Some(match self.full.pop() {
+            Ok(f) => Received::Frame(f),
+            Err(_) => Received::Closed,
+        })
     }
 
     /// Returns a frame for reuse.
@@ -162,7 +207,7 @@ mod tests {
         let (mut tx, mut rx) = link(2, 3);
         let mut published = 0;
         for k in 0..5u64 {
-            if tx.publish(|f| f.tick = k) {
+            if tx.publish(&[], |f| f.tick = k) {
                 published += 1;
             }
         }
@@ -173,7 +218,7 @@ mod tests {
         };
         assert_eq!(f.tick, 0);
         rx.recycle(f);
-        assert!(tx.publish(|f| f.tick = 9));
+        assert!(tx.publish(&[], |f| f.tick = 9));
         drop(tx);
         let mut seen = vec![];
         loop {

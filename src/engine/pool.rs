@@ -33,6 +33,8 @@ pub struct Pool {
     shared: Arc<Shared>,
     threads: Vec<Thread>,
     handles: Vec<JoinHandle<()>>,
+    /// `run` publishes one job at a time: the pool must not be shared between threads.
+    _not_sync: std::marker::PhantomData<std::cell::Cell<()>>,
 }
 
 /// How long an idle worker spins before it parks.
@@ -47,21 +49,22 @@ impl Pool {
             stop: AtomicBool::new(false),
             job: UnsafeCell::new(None),
         });
-        let mut handles = Vec::new();
-        for lane in 1..lanes.max(1) {
-            let sh = shared.clone();
-            handles.push(
-                std::thread::Builder::new()
-                    .name(format!("physics-{lane}"))
-                    .spawn(move || worker(&sh, lane))?,
-            );
-        }
-        let threads = handles.iter().map(|h| h.thread().clone()).collect();
-        Ok(Self {
+        // Built first, so that a failed spawn drops it and stops the workers already started.
+        let mut pool = Self {
             shared,
-            threads,
-            handles,
-        })
+            threads: Vec::new(),
+            handles: Vec::new(),
+            _not_sync: std::marker::PhantomData,
+        };
+        for lane in 1..lanes.max(1) {
+            let sh = pool.shared.clone();
+            let h = std::thread::Builder::new()
+                .name(format!("physics-{lane}"))
+                .spawn(move || worker(&sh, lane))?;
+            pool.threads.push(h.thread().clone());
+            pool.handles.push(h);
+        }
+        Ok(pool)
     }
 
     /// Number of lanes.
@@ -69,9 +72,10 @@ impl Pool {
         self.handles.len() + 1
     }
 
-    /// Runs `job(k)` for every lane and returns when all have returned. A panic in a worker's
-    /// job aborts the process (the physics state would be torn).
-    pub fn run(&self, job: &(dyn Fn(usize) + Sync)) {
+    /// Runs `job(k)` for every lane and returns when all have returned. A panic in any lane's
+    /// job aborts the process (the physics state would be torn, and other lanes may still be
+    /// using the job's borrowed data).
+    pub fn run(&mut self, job: &(dyn Fn(usize) + Sync)) {
         if self.handles.is_empty() {
             job(0);
             return;
@@ -87,9 +91,20 @@ impl Pool {
         for t in &self.threads {
             t.unpark();
         }
-        job(0);
+        let mine = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job(0)));
+        let mut spins = 0u32;
         while self.shared.pending.load(Ordering::Acquire) != 0 {
-            std::hint::spin_loop();
+            spins += 1;
+            if spins < 20_000 {
+                std::hint::spin_loop();
+            } else {
+                // A worker was descheduled: give the core back instead of burning a time slice.
+                std::thread::yield_now();
+            }
+        }
+        if mine.is_err() {
+            eprintln!("whisker-emu: the physics thread panicked while stepping; aborting");
+            std::process::abort();
         }
     }
 }
@@ -146,7 +161,7 @@ mod tests {
 
     #[test]
     fn every_lane_runs_once_per_job() {
-        let pool = Pool::new(3).unwrap();
+        let mut pool = Pool::new(3).unwrap();
         assert_eq!(pool.lanes(), 3);
         let hits: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
         for _ in 0..1000 {

@@ -18,6 +18,9 @@ use crate::engine::frame::{self, FrameSender, MAX_COMMANDS_PER_FRAME};
 use crate::engine::stepper::Stepper;
 use crate::outlets::{self, Outlet, OutletReport};
 
+/// Commands the run report keeps (the frames carry every one).
+pub const COMMAND_LOG_CAPACITY: usize = 65_536;
+
 /// Frames each outlet's queue holds by default.
 pub const DEFAULT_QUEUE_DEPTH: usize = 256;
 
@@ -64,8 +67,13 @@ pub struct RunReport {
     /// Commands: accepted into queues, rejected invalid, rejected by a full queue, applied,
     /// refused at their tick.
     pub commands: [u64; 5],
-    /// The log of every command applied, with its tick.
+    /// The log of the commands applied, with their ticks (the first
+    /// [`COMMAND_LOG_CAPACITY`]; the frames carry all of them).
     pub command_log: Vec<AppliedCommand>,
+    /// Commands applied beyond the log's capacity.
+    pub command_log_overflow: u64,
+    /// Per outlet, commands lost because its queue was full for too long.
+    pub commands_lost: Vec<u64>,
     /// Whether the run ended on a stop request (SIGINT/SIGTERM or [`Engine::stop_flag`]).
     pub stopped: bool,
 }
@@ -76,6 +84,7 @@ pub struct Engine {
     inbox: CommandInbox,
     links: Vec<(FrameSender, Arc<AtomicU64>)>,
     handles: Vec<JoinHandle<OutletReport>>,
+    names: Vec<String>,
     described: Vec<String>,
     stop: Arc<AtomicBool>,
     live: Arc<LiveStats>,
@@ -86,6 +95,7 @@ pub struct Engine {
     next_scheduled: usize,
     pending: Vec<AppliedCommand>,
     log: Vec<AppliedCommand>,
+    log_overflow: u64,
     paused: bool,
     step_budget: u64,
     pacer: Option<Pacer>,
@@ -103,12 +113,16 @@ impl Engine {
         physics_rate_hz: u32,
     ) -> Self {
         let inbox = CommandInbox::new(stepper.validator());
+        // The run ends on a publish tick: the duration is rounded up to whole frames.
+        let every = stepper.publish_every();
         Self {
-            end_tick: duration_s.map(|d| (d * physics_rate_hz as f64).round() as u64),
+            end_tick: duration_s
+                .map(|d| ((d * physics_rate_hz as f64).round() as u64).div_ceil(every) * every),
             stepper,
             inbox,
             links: Vec::new(),
             handles: Vec::new(),
+            names: Vec::new(),
             described: Vec::new(),
             stop: Arc::new(AtomicBool::new(false)),
             live: Arc::new(LiveStats::default()),
@@ -117,7 +131,8 @@ impl Engine {
             schedule: Vec::new(),
             next_scheduled: 0,
             pending: Vec::with_capacity(MAX_COMMANDS_PER_FRAME),
-            log: Vec::with_capacity(4096),
+            log: Vec::with_capacity(COMMAND_LOG_CAPACITY),
+            log_overflow: 0,
             paused: false,
             step_budget: 0,
             pacer: None,
@@ -143,6 +158,7 @@ impl Engine {
     pub fn add_outlet(&mut self, outlet: Box<dyn Outlet>, depth: usize) -> std::io::Result<()> {
         let (mut tx, rx) = frame::link(depth, self.stepper.frame().len());
         self.described.push(outlet.describe());
+        self.names.push(outlet.name().to_string());
         let h = outlets::spawn(outlet, rx)?;
         tx.wake(h.thread().clone());
         let dropped = tx.dropped();
@@ -154,6 +170,13 @@ impl Engine {
     /// What the outlets publish to (one line each).
     pub fn outlet_descriptions(&self) -> &[String] {
         &self.described
+    }
+
+    /// Uses `stop` as the stop flag (e.g. one the signal handlers were registered on before the
+    /// engine existed).
+    pub fn with_stop_flag(mut self, stop: Arc<AtomicBool>) -> Self {
+        self.stop = stop;
+        self
     }
 
     /// Setting this flag ends the run at the next batch boundary (signal handlers set it).
@@ -179,6 +202,9 @@ impl Engine {
     fn apply(&mut self, c: Command) {
         let tick = self.stepper.tick();
         let refused = match c {
+            Command::Pause | Command::Resume if self.clock == ClockKind::Lockstep => {
+                Some(Refusal::PauseLockstep)
+            }
             Command::Pause => {
                 self.paused = true;
                 None
@@ -216,6 +242,8 @@ impl Engine {
         self.pending.push(a);
         if self.log.len() < self.log.capacity() {
             self.log.push(a);
+        } else {
+            self.log_overflow += 1;
         }
     }
 
@@ -223,23 +251,29 @@ impl Engine {
     /// [`MAX_PER_BATCH`], and never more than a frame can record).
     fn take_commands(&mut self) {
         let tick = self.stepper.tick();
+        // Scheduled (replayed) commands all apply at their own tick, however many.
         while self.next_scheduled < self.schedule.len()
             && self.schedule[self.next_scheduled].tick <= tick
-            && self.pending.len() < MAX_COMMANDS_PER_FRAME
         {
+            if self.pending.len() >= MAX_COMMANDS_PER_FRAME {
+                self.flush_commands();
+            }
             let c = self.schedule[self.next_scheduled].command;
             self.next_scheduled += 1;
             self.apply(c);
         }
         let mut taken = 0;
         let lockstep = self.clock == ClockKind::Lockstep;
-        while taken < MAX_PER_BATCH && self.pending.len() < MAX_COMMANDS_PER_FRAME {
+        while taken < MAX_PER_BATCH {
             // In lockstep, commands are taken in order with the steps: what follows a step
             // applies when that step is done.
             if lockstep && self.step_budget > 0 {
                 break;
             }
             let Some(c) = self.inbox.pop() else { break };
+            if self.pending.len() >= MAX_COMMANDS_PER_FRAME {
+                self.flush_commands();
+            }
             self.apply(c);
             taken += 1;
         }
@@ -252,8 +286,13 @@ impl Engine {
         if self.started.is_none() {
             self.started = Some(Instant::now());
         }
-        if self.clock == ClockKind::Realtime && self.pacer.is_none() {
-            self.pacer = Some(Pacer::new(self.sim_ns(self.stepper.tick())));
+        if self.clock == ClockKind::Realtime {
+            // Anchored at entry: the time between two calls is not lateness.
+            let now = self.sim_ns(self.stepper.tick());
+            match &mut self.pacer {
+                Some(p) => p.rebase(now),
+                None => self.pacer = Some(Pacer::new(now)),
+            }
         }
         let end = match (end_tick, self.end_tick) {
             (Some(a), Some(b)) => Some(a.min(b)),
@@ -275,7 +314,18 @@ impl Engine {
             };
             if idle {
                 self.live.idle.store(true, Ordering::Relaxed);
-                std::thread::sleep(Duration::from_micros(100));
+                // Wait for a command: spin briefly (a controller stepping tick by tick gets its
+                // step at once), then sleep in short slices.
+                let since = Instant::now();
+                while self.inbox.is_empty()
+                    && !self.stop.load(Ordering::Relaxed)
+                    && since.elapsed() < Duration::from_micros(50)
+                {
+                    std::hint::spin_loop();
+                }
+                if self.inbox.is_empty() {
+                    std::thread::sleep(Duration::from_micros(100));
+                }
                 continue;
             }
             self.live.idle.store(false, Ordering::Relaxed);
@@ -320,14 +370,12 @@ impl Engine {
         let commands = &self.pending[..];
         let mut dropped = 0;
         for (link, d) in &mut self.links {
-            link.publish(|f| {
+            link.publish(commands, |f| {
                 f.tick = tick;
                 f.sim_time_ns = sim_ns;
                 f.wall_time_ns = wall_ns;
                 f.samples.clear();
                 f.samples.extend_from_slice(samples);
-                f.commands.clear();
-                f.commands.extend_from_slice(commands);
             });
             dropped += d.load(Ordering::Relaxed);
         }
@@ -335,6 +383,26 @@ impl Engine {
         self.pending.clear();
         self.frames += 1;
         self.live.frames.store(self.frames, Ordering::Relaxed);
+    }
+
+    /// Publishes the pending commands in a frame without samples (the command log filled up
+    /// between publish ticks, e.g. while the clock waits): nothing is held back or lost.
+    fn flush_commands(&mut self) {
+        let tick = self.stepper.tick();
+        let sim_ns = self.sim_ns(tick);
+        let wall_ns = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let commands = &self.pending[..];
+        for (link, _) in &mut self.links {
+            link.publish(commands, |f| {
+                f.tick = tick;
+                f.sim_time_ns = sim_ns;
+                f.wall_time_ns = wall_ns;
+                f.samples.clear();
+            });
+        }
+        self.pending.clear();
     }
 
     /// Runs to the end (duration or stop), then closes every outlet and waits for it to drain
@@ -352,18 +420,24 @@ impl Engine {
             .iter()
             .map(|(_, d)| d.load(Ordering::Relaxed))
             .collect();
+        let lost: Vec<u64> = self
+            .links
+            .iter()
+            .map(|(l, _)| l.commands_lost().load(Ordering::Relaxed))
+            .collect();
         self.links.clear(); // closes the links: outlets drain and finish
+        let names = std::mem::take(&mut self.names);
         let outlets = self
             .handles
             .drain(..)
             .zip(drops)
-            .map(|(h, d)| {
-                let name = h.thread().name().unwrap_or("outlet").to_string();
+            .zip(names)
+            .map(|((h, d), name)| {
                 let r = h.join().unwrap_or_else(|_| OutletReport {
-                    name,
+                    name: name.clone(),
                     frames: 0,
                     error: Some(outlets::OutletError::Other {
-                        outlet: "outlet".into(),
+                        outlet: name,
                         message: "the outlet thread panicked".into(),
                     }),
                 });
@@ -391,6 +465,8 @@ impl Engine {
                 self.live.commands_refused.load(Ordering::Relaxed),
             ],
             command_log: std::mem::take(&mut self.log),
+            command_log_overflow: self.log_overflow,
+            commands_lost: lost,
             stopped,
         }
     }

@@ -26,8 +26,16 @@ struct Lanes {
 // SAFETY: lanes access disjoint indices, and `Pool::run` returns only when all are done.
 unsafe impl Sync for Lanes {}
 
+// The lanes hand `&mut WhiskerSim` to other threads.
+const _: () = {
+    const fn send<T: Send>() {}
+    send::<WhiskerSim>();
+};
+
 /// All whiskers of a scene through time.
 pub struct Stepper {
+    /// First: dropped (its workers joined) before the arrays its lanes write into.
+    pool: Pool,
     sims: Vec<WhiskerSim>,
     /// The world scene, and its mirror image for mirrored (left-side) whiskers.
     scene: Scene,
@@ -40,7 +48,8 @@ pub struct Stepper {
     frame: Vec<WhiskerSample>,
     events: Vec<u32>,
     flags: Vec<u32>,
-    pool: Pool,
+    /// Drives replaced by commands, kept so that they are freed off the physics thread.
+    retired: Vec<crate::model::drive::Drive>,
     /// Drive limits for commands that take the drive over.
     max_rate: f64,
     range: (f64, f64),
@@ -85,6 +94,7 @@ impl Stepper {
             events: vec![0; n],
             flags: vec![0; n],
             pool: Pool::new(lanes)?,
+            retired: Vec::with_capacity(2),
             max_rate: built.command_max_rate,
             range: built.command_range,
         })
@@ -220,13 +230,18 @@ impl Stepper {
     fn change_drive(&mut self, t: f64, sp: Setpoint) {
         let old_drive = self.scene.drive.state(t);
         let old_base = self.scene.base;
-        self.scene
-            .drive
-            .commanded_at(t, self.max_rate, self.range)
-            .apply(t, sp);
+        let (c, old) = self.scene.drive.commanded_at(t, self.max_rate, self.range);
+        c.apply(t, sp);
+        // A drive with heap data (a trajectory) is kept, not freed here (once: at most two).
+        if let Some(old) = old.filter(|_| self.retired.len() < self.retired.capacity()) {
+            self.retired.push(old);
+        }
         if let Some(m) = &mut self.mirror {
             // A commanded drive holds no heap data: this clone does not allocate.
-            m.drive = self.scene.drive.clone();
+            let old = std::mem::replace(&mut m.drive, self.scene.drive.clone());
+            if self.retired.len() < self.retired.capacity() {
+                self.retired.push(old);
+            }
         }
         self.notify(t, old_drive, &old_base);
     }

@@ -385,19 +385,25 @@ impl Drive {
 
     /// The drive as a commanded drive from time `t` on: itself if it is one, otherwise a
     /// commanded drive holding the current angle under the given limits (the caller applies
-    /// the setpoint and the rate jump).
+    /// the setpoint and the rate jump). The drive it replaced is returned, so that the caller
+    /// decides where it is freed.
     pub fn commanded_at(
         &mut self,
         t: f64,
         max_rate: f64,
         range: (f64, f64),
-    ) -> &mut CommandedDrive {
-        if !matches!(self, Self::Command(_)) {
+    ) -> (&mut CommandedDrive, Option<Drive>) {
+        let old = if matches!(self, Self::Command(_)) {
+            None
+        } else {
             let angle = self.state(t).angle;
-            *self = Self::Command(CommandedDrive::holding(angle, t, max_rate, range));
-        }
+            Some(std::mem::replace(
+                self,
+                Self::Command(CommandedDrive::holding(angle, t, max_rate, range)),
+            ))
+        };
         match self {
-            Self::Command(c) => c,
+            Self::Command(c) => (c, old),
             _ => unreachable!("just made a commanded drive"),
         }
     }
