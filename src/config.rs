@@ -606,12 +606,19 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
 }
 
 /// A `--set` value: TOML (`8`, `true`, `[1.0, 2.0]`, `"x"`), or else a bare string.
-fn set_value(text: &str) -> toml::Value {
-    format!("v = {text}")
-        .parse::<toml::Table>()
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(text.to_string()))
+/// The value of `--set KEY=VALUE`: TOML, or a bare word taken as a string (`clock=fast`).
+/// Text that starts like TOML structure (`[`, `{`, a quote) must parse as TOML.
+fn set_value(text: &str) -> Result<toml::Value, String> {
+    match format!("v = {text}").parse::<toml::Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .ok_or_else(|| format!("`{text}` is not one value")),
+        Err(e) if text.starts_with(['[', '{', '"', '\'']) => Err(format!(
+            "`{text}` is not a TOML value: {}",
+            e.message().trim()
+        )),
+        Err(_) => Ok(toml::Value::String(text.to_string())),
+    }
 }
 
 impl Scenario {
@@ -653,19 +660,22 @@ impl Scenario {
                     message: "expected KEY=VALUE, e.g. --set simulation.modes=16".into(),
                 });
             };
-            set_path(&mut root, key.trim(), set_value(value.trim())).map_err(|message| {
-                ConfigError::Set {
+            set_value(value.trim())
+                .and_then(|v| set_path(&mut root, key.trim(), v))
+                .map_err(|message| ConfigError::Set {
                     arg: arg.clone(),
                     message,
-                }
-            })?;
+                })?;
         }
         let scenario: Self =
             serde_path_to_error::deserialize(root.clone()).map_err(|e| ConfigError::Set {
                 arg: sets.join(" "),
                 message: format!("`{}`: {}", e.path(), e.inner().message().trim()),
             })?;
-        let effective = toml::to_string(&root).unwrap_or_else(|_| text.to_string());
+        let effective = toml::to_string(&root).map_err(|e| ConfigError::Set {
+            arg: sets.join(" "),
+            message: format!("the overridden configuration cannot be written back as TOML: {e}"),
+        })?;
         Ok((scenario, effective))
     }
 

@@ -168,8 +168,21 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
     let n_preset = entries.len();
     for (i, w) in scenario.whiskers.iter().enumerate() {
         let key = format!("whiskers[{i}]");
-        if w.name.trim().is_empty() {
-            return Err(invalid(origin, format!("{key}.name"), "must not be empty"));
+        if w.name.is_empty()
+            || w.name.len() > 64
+            || !w
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+        {
+            return Err(invalid(
+                origin,
+                format!("{key}.name"),
+                format!(
+                    "`{}`: names are 1–64 characters of A–Z, a–z, 0–9, `_`, `-`, `.` (they name CSV rows, topics and frames)",
+                    w.name
+                ),
+            ));
         }
         if scenario.whiskers[..i].iter().any(|o| o.name == w.name) {
             return Err(invalid(

@@ -80,6 +80,74 @@ fn sigint_stops_run_cleanly_with_exit_0() {
 }
 
 #[test]
+fn run_refuses_lockstep_without_a_command_transport() {
+    let out = bin()
+        .args([
+            "run",
+            "config/pole.toml",
+            "--set",
+            "simulation.clock=lockstep",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("lockstep") && err.contains("command transport"),
+        "{err}"
+    );
+}
+
+/// SIGTERM during `simulate` keeps what was written: the CSV is finished, exit 0.
+#[test]
+fn sigterm_during_simulate_finishes_the_csv() {
+    let dir = std::env::temp_dir().join(format!("whisker-emu-sim-term-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("long.csv");
+    let mut child = bin()
+        .args([
+            "simulate",
+            "config/default.toml",
+            "--duration",
+            "1000",
+            "--out",
+        ])
+        .arg(&csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 100_000 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no rows written");
+        assert!(child.try_wait().unwrap().is_none(), "simulate exited early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "{err}");
+    assert!(err.contains("stopped at t ="), "{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.ends_with('\n'));
+    let lines: Vec<&str> = text.lines().collect();
+    let cols = lines[0].split(',').count();
+    assert!((lines.len() - 1) % 27 == 0, "{} rows", lines.len() - 1);
+    assert!(lines.iter().all(|l| l.split(',').count() == cols));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn run_says_what_it_publishes_and_finishes_a_set_duration() {
     let out = bin()
         .args(["run", "config/pole.toml", "--duration", "0.05"])

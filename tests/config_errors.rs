@@ -161,6 +161,14 @@ fn run_refuses_a_bad_configuration_before_starting() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("whiskers") && err.contains("no"), "{err}");
+    // Text that starts like TOML structure must be TOML (not silently taken as a string).
+    let out = bin()
+        .args(["config", "check", "--set", "simulation.modes=[16,"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not a TOML value"), "{err}");
     // An index past the end of an existing array.
     let out = bin()
         .args([

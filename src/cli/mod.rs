@@ -82,6 +82,20 @@ pub enum Command {
     Config(config::ConfigCommand),
 }
 
+/// A flag that SIGINT and SIGTERM set, installed before any slow start-up work so that a stop
+/// requested early is not lost (the default action would kill the process mid-write).
+pub fn stop_on_signals() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, Failure> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).map_err(|e| {
+            Failure::runtime(anyhow::anyhow!(
+                "installing the handler of signal {sig}: {e}"
+            ))
+        })?;
+    }
+    Ok(stop)
+}
+
 /// Sets up `tracing` on stderr: `RUST_LOG` if set, else warn (-q: error, -v: info, -vv: debug).
 pub fn init_logs(verbose: u8, quiet: bool) {
     let default = match (quiet, verbose) {

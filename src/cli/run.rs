@@ -67,8 +67,18 @@ pub fn expand_start_time(template: &str) -> String {
 /// Runs `run`.
 pub fn run(args: &RunArgs) -> Result<(), Failure> {
     let t_start = Instant::now();
+    let stop = super::stop_on_signals()?;
     let l = load(args.config.as_deref(), &args.sets)?;
     let b = &l.built;
+    if b.clock == ClockKind::Lockstep {
+        // Nothing could ever send a step: the run would wait forever.
+        return Err(Failure::bad_input(anyhow!(
+            "{}: simulation.clock = \"lockstep\" advances only on step commands, and this build \
+             has no command transport yet (iceoryx2/ROS 2 commands come with those outlets); \
+             use \"realtime\" or \"fast\" (e.g. --set simulation.clock=\"fast\")",
+            l.origin.name
+        )));
+    }
     let duration = match args.duration {
         Some(d) if !(d.is_finite() && d > 0.0) => {
             return Err(Failure::bad_input(anyhow!(
@@ -81,7 +91,8 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     let bank = Stepper::mode_bank(b).map_err(Failure::runtime)?;
     let stepper = Stepper::with_lanes(b, bank, b.threads).map_err(Failure::runtime)?;
     let lanes = stepper.lanes();
-    let mut engine = Engine::new(stepper, b.clock, duration, b.physics_rate_hz);
+    let mut engine =
+        Engine::new(stepper, b.clock, duration, b.physics_rate_hz).with_stop_flag(stop);
     let info = RunInfo {
         whiskers: b.whiskers.iter().map(|w| w.name.clone()).collect(),
         physics_rate_hz: b.physics_rate_hz,
@@ -113,11 +124,6 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     if l.scenario.record.enabled {
         unavailable.push("record (MCAP)");
     }
-    let stop = engine.stop_flag();
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone())
-            .map_err(|e| Failure::runtime(anyhow!("installing the signal handler: {e}")))?;
-    }
     eprintln!(
         "whisker-emu {}: {} — {} whiskers, {} obstacles, physics {} Hz on {} thread(s), publish {} Hz, clock {:?}, {}",
         env!("CARGO_PKG_VERSION"),
@@ -138,9 +144,6 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     }
     for u in &unavailable {
         eprintln!("  {u}: enabled in the configuration but not available in this build; skipped");
-    }
-    if b.clock == ClockKind::Lockstep {
-        eprintln!("  lockstep: the physics advances only on step commands");
     }
     tracing::info!(
         "start-up took {:.1} ms (mode tables, threads, outlets)",

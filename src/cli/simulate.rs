@@ -42,6 +42,7 @@ pub struct SimulateArgs {
 
 /// Runs `simulate`.
 pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
+    let stop = super::stop_on_signals()?;
     let l = load(Some(&args.config), &args.sets)?;
     let built = &l.built;
     let duration = match (args.duration, built.duration_s) {
@@ -100,6 +101,11 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     let mut frame = Frame::with_capacity(names.len());
     let dt_ns = 1e9 / built.physics_rate_hz as f64;
     while stepper.tick() < ticks {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            // Ctrl-C/SIGTERM: the CSV so far is finished and kept, exit 0.
+            eprintln!("stopped at t = {:.6} s", stepper.time());
+            break;
+        }
         let n = (ticks - stepper.tick()).min(stepper.ticks_to_publish());
         if stepper.advance(n) {
             frame.tick = stepper.tick();

@@ -122,9 +122,22 @@ impl CsvOutlet {
     fn io_error(&self, source: io::Error) -> OutletError {
         OutletError::Io {
             outlet: "csv".into(),
-            context: format!("writing {}", self.path.display()),
+            context: format!(
+                "writing {} / {}",
+                self.path.display(),
+                self.commands_path.display()
+            ),
             source,
         }
+    }
+
+    fn flush_if_due(&mut self) -> io::Result<()> {
+        if self.last_flush.elapsed() >= Duration::from_millis(100) {
+            self.rows.flush()?;
+            self.commands.flush()?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
     }
 
     fn write(&mut self, frame: &Frame) -> io::Result<()> {
@@ -142,12 +155,7 @@ impl CsvOutlet {
                 c.refused.map_or("", |r| r.reason())
             )?;
         }
-        if self.last_flush.elapsed() >= Duration::from_millis(100) {
-            self.rows.flush()?;
-            self.commands.flush()?;
-            self.last_flush = Instant::now();
-        }
-        Ok(())
+        self.flush_if_due()
     }
 }
 
@@ -168,11 +176,16 @@ impl Outlet for CsvOutlet {
         self.write(frame).map_err(|e| self.io_error(e))
     }
 
+    fn idle(&mut self) -> Result<(), OutletError> {
+        self.flush_if_due().map_err(|e| self.io_error(e))
+    }
+
     fn finish(&mut self) -> Result<(), OutletError> {
         self.rows
             .flush()
             .and_then(|_| self.commands.flush())
             .and_then(|_| self.rows.get_ref().sync_all())
+            .and_then(|_| self.commands.get_ref().sync_all())
             .map_err(|e| self.io_error(e))
     }
 }

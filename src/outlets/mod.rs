@@ -57,6 +57,11 @@ pub trait Outlet: Send {
     fn describe(&self) -> String;
     /// Handles one frame (with the commands applied since the previous one).
     fn frame(&mut self, frame: &Frame) -> Result<(), OutletError>;
+    /// Called when no frame came for a while (paused, lockstep, a slow scene): a chance to
+    /// flush buffers.
+    fn idle(&mut self) -> Result<(), OutletError> {
+        Ok(())
+    }
     /// Finishes: flushes and closes (called once, after the last frame).
     fn finish(&mut self) -> Result<(), OutletError>;
 }
@@ -99,7 +104,14 @@ pub fn spawn(
                         }
                         rx.recycle(f);
                     }
-                    Received::Idle => {}
+                    Received::Idle => {
+                        if error.is_none() {
+                            if let Err(e) = outlet.idle() {
+                                tracing::error!("{e}; this outlet stops");
+                                error = Some(e);
+                            }
+                        }
+                    }
                     Received::Closed => break,
                 }
             }
