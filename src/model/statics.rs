@@ -35,6 +35,11 @@ use thiserror::Error;
 /// Steps of the run-time integrator (geometric in s).
 pub const RUNTIME_STEPS: usize = 48;
 
+/// How far past the tip (in σ) an interior contact may lie and still count as on the whisker:
+/// at a rolling → sliding switch at the tip both hypotheses meet there, and rounding puts the
+/// solution on either side.
+pub const TIP_SLACK: f64 = 1e-9;
+
 /// The obstacle surface element in contact (reduced coordinates, obstacle frame at the instant).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Surface {
@@ -567,7 +572,7 @@ pub fn solve(
     let mut last_norm = f64::INFINITY;
     for it in 0..max_iter {
         if spec.at == WhiskerPoint::Interior
-            && !(x.sigma > 0.0 && x.sigma < clamp.sigma_tip + 1e-12)
+            && !(x.sigma > 0.0 && x.sigma <= clamp.sigma_tip + TIP_SLACK)
         {
             return Err(StaticsError::OffWhisker {
                 sigma: x.sigma,
@@ -620,7 +625,7 @@ pub fn solve(
             let finite = x.m0.is_finite()
                 && x.force.iter().all(|f| f.is_finite())
                 && e.y.iter().all(|v| v.is_finite());
-            if !finite || (n == 4 && !(x.sigma > 0.0 && x.sigma <= clamp.sigma_tip + 1e-9)) {
+            if !finite || (n == 4 && !(x.sigma > 0.0 && x.sigma <= clamp.sigma_tip + TIP_SLACK)) {
                 return Err(StaticsError::OffWhisker {
                     sigma: x.sigma,
                     sigma_tip: clamp.sigma_tip,
@@ -673,7 +678,7 @@ pub fn solve(
         if n == 4 {
             lambda = (0.02 / dx[3].abs()).min(1.0);
             let target = x.sigma + lambda * dx[3];
-            if target <= 0.0 || target >= clamp.sigma_tip + 1e-9 {
+            if target <= 0.0 || target > clamp.sigma_tip + TIP_SLACK {
                 let room = if dx[3] > 0.0 {
                     clamp.sigma_tip - x.sigma
                 } else {
@@ -715,7 +720,7 @@ fn small_step(n: usize, x: &Unknowns, dx: &[f64; 4], clamp: &Clamp) -> bool {
     let rel = dx[0].abs().max(dx[1].abs()).max(dx[2].abs()) / load;
     let ds = if n == 4 { dx[3].abs() } else { 0.0 };
     let target = x.sigma + if n == 4 { dx[3] } else { 0.0 };
-    rel < 1e-5 && ds < 1e-5 && (n == 3 || (target > 0.0 && target <= clamp.sigma_tip + 1e-9))
+    rel < 1e-5 && ds < 1e-5 && (n == 3 || (target > 0.0 && target <= clamp.sigma_tip + TIP_SLACK))
 }
 
 /// Time derivatives along the solution path.

@@ -100,17 +100,12 @@ fn initial(shot: &Shot) -> Full {
     z
 }
 
-#[inline(always)]
-fn axpy(z: &Full, h: f64, k: &Full) -> Full {
-    let mut out = *z;
-    for i in 0..17 {
-        out[i] += h * k[i];
-    }
-    out
-}
-
 fn finish(z: &Full, sigma: f64, shot: &Shot, max_deflection: f64) -> EndState {
     let d = rhs(sigma, z, shot);
+    finish_with(z, [d[0], d[1], d[2], d[3]], max_deflection)
+}
+
+fn finish_with(z: &Full, slope: [f64; DIM], max_deflection: f64) -> EndState {
     let mut sens = [[0.0; 3]; DIM];
     for (c, row) in sens.iter_mut().enumerate() {
         for (p, v) in row.iter_mut().enumerate() {
@@ -120,7 +115,7 @@ fn finish(z: &Full, sigma: f64, shot: &Shot, max_deflection: f64) -> EndState {
     EndState {
         y: [z[0], z[1], z[2], z[3]],
         sens,
-        slope: [d[0], d[1], d[2], d[3]],
+        slope,
         rest_angle: z[16],
         max_deflection,
     }
@@ -136,13 +131,76 @@ pub fn grid_node(k: usize, n: usize, sigma_end: f64) -> f64 {
     1.0 - s_end.powf(k as f64 / n as f64)
 }
 
-/// RK4 with `steps` steps geometric in s. Calls `node(σ, y)` at every grid node (for profiles).
+/// State of the run-time integrator: [`Full`] plus (cos ψ, sin ψ, cos φ, sin φ) carried as
+/// variables of their own — `(cos ψ)' = −sin ψ·ψ'`, `(sin ψ)' = cos ψ·ψ'`, and the same for φ —
+/// so that a step evaluates no trigonometric function (they were two thirds of its cost). The
+/// pairs drift off the unit circle by the integrator's own O(h⁴) error, no more.
+type Fast = [f64; 21];
+
+const COS_PSI: usize = 17;
+const SIN_PSI: usize = 18;
+const COS_PHI: usize = 19;
+const SIN_PHI: usize = 20;
+
+#[inline(always)]
+fn rhs_fast(inv_s4: f64, z: &Fast, shot: &Shot) -> Fast {
+    let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
+    let (fx, fy) = (shot.force[0], shot.force[1]);
+    let cphi = z[COS_PHI];
+    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+    let psi_rate = c_int + z[3] * inv_s4;
+    let mut d = [0.0; 21];
+    d[0] = cp;
+    d[1] = sp;
+    d[2] = psi_rate;
+    d[3] = fx * sp - fy * cp;
+    let dm_dpsi = fx * cp + fy * sp;
+    for p in 0..3 {
+        let spsi = z[4 + 3 * 2 + p];
+        let sm = z[4 + 3 * 3 + p];
+        d[4 + p] = -sp * spsi;
+        d[4 + 3 + p] = cp * spsi;
+        d[4 + 6 + p] = sm * inv_s4;
+        d[4 + 9 + p] = dm_dpsi * spsi;
+    }
+    d[4 + 9 + 1] += sp; // ∂m'/∂F_x
+    d[4 + 9 + 2] -= cp; // ∂m'/∂F_y
+    d[16] = c_int;
+    d[COS_PSI] = -sp * psi_rate;
+    d[SIN_PSI] = cp * psi_rate;
+    d[COS_PHI] = -z[SIN_PHI] * c_int;
+    d[SIN_PHI] = cphi * c_int;
+    d
+}
+
+#[inline(always)]
+fn axpy_fast(z: &Fast, h: f64, k: &Fast) -> Fast {
+    let mut out = *z;
+    for i in 0..21 {
+        out[i] += h * k[i];
+    }
+    out
+}
+
+#[inline(always)]
+fn inv_s4(s: f64) -> f64 {
+    let s2 = s * s;
+    1.0 / (s2 * s2)
+}
+
+/// RK4 with `steps` steps geometric in s. Calls `node(σ, y, φ)` at every grid node (for
+/// profiles). Evaluates no trigonometric function inside the loop (see [`Fast`]).
 pub fn integrate_fixed(
     shot: &Shot,
     steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM], f64),
 ) -> EndState {
-    let mut z = initial(shot);
+    let mut z = [0.0; 21];
+    z[..17].copy_from_slice(&initial(shot));
+    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
+    z[COS_PSI] = ca;
+    z[SIN_PSI] = sa;
+    z[COS_PHI] = 1.0;
     let s_end = 1.0 - shot.sigma_end;
     // Ratio between consecutive s nodes.
     let ratio = s_end.powf(1.0 / steps as f64);
@@ -151,19 +209,24 @@ pub fn integrate_fixed(
     node(0.0, &[z[0], z[1], z[2], z[3]], z[16]);
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
-        let (sig, h) = (1.0 - s, s - s_next);
-        let k1 = rhs(sig, &z, shot);
-        let k2 = rhs(sig + 0.5 * h, &axpy(&z, 0.5 * h, &k1), shot);
-        let k3 = rhs(sig + 0.5 * h, &axpy(&z, 0.5 * h, &k2), shot);
-        let k4 = rhs(sig + h, &axpy(&z, h, &k3), shot);
-        for i in 0..17 {
+        // h in σ (s decreases as σ grows).
+        let h = s - s_next;
+        let k1 = rhs_fast(inv_s4(s), &z, shot);
+        let w_mid = inv_s4(s - 0.5 * h);
+        let k2 = rhs_fast(w_mid, &axpy_fast(&z, 0.5 * h, &k1), shot);
+        let k3 = rhs_fast(w_mid, &axpy_fast(&z, 0.5 * h, &k2), shot);
+        let k4 = rhs_fast(inv_s4(s_next), &axpy_fast(&z, h, &k3), shot);
+        for i in 0..21 {
             z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
         s = s_next;
         max_def = max_def.max((z[2] - shot.angle - z[16]).abs());
         node(1.0 - s, &[z[0], z[1], z[2], z[3]], z[16]);
     }
-    finish(&z, shot.sigma_end, shot, max_def)
+    let d = rhs_fast(inv_s4(s_end), &z, shot);
+    let mut full = [0.0; 17];
+    full.copy_from_slice(&z[..17]);
+    finish_with(&full, [d[0], d[1], d[2], d[3]], max_def)
 }
 
 /// Dormand–Prince 5(4) with relative and absolute tolerance `tol` on every component, the
