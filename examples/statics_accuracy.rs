@@ -121,7 +121,7 @@ fn main() {
             "| {name} | solve every step | 0 | 0 | {:.2} µs |",
             t_ref * 1e6
         );
-        for tol in [1e-4, 1e-3, 1e-2] {
+        for tol in [1e-7, 1e-6, 1e-5, 1e-4] {
             let p = SimParams {
                 statics_tolerance: tol,
                 ..SimParams::default()

@@ -112,8 +112,8 @@ pub struct SimulationConfig {
     /// Drift of the contact position ε (in units of the cone length) after which the modes are
     /// re-projected on the basis at the new ε.
     pub drift_tolerance: f64,
-    /// Error bound of the quasi-static interpolation's step control (the linear predictor's
-    /// error between two solves, relative to the base moment).
+    /// Error bound of the quasi-static interpolation's step control (the estimated largest
+    /// interpolation error between two solves, relative to the base moment).
     pub statics_tolerance: f64,
     /// Threads stepping the whiskers (0 = one per available core). Results do not depend on it.
     pub threads: usize,
@@ -129,7 +129,7 @@ impl Default for SimulationConfig {
             duration_s: None,
             statics_interval_ticks: 200,
             drift_tolerance: 0.002,
-            statics_tolerance: 1e-3,
+            statics_tolerance: 1e-6,
             threads: 0,
         }
     }

@@ -36,7 +36,7 @@ pub const KEYS: &[KeyDoc] = &[
     k("simulation.clock", "—", "\"realtime\"", "realtime (paced to the wall clock) | fast (as fast as possible) | lockstep (advances only on step commands)"),
     k("simulation.duration_s", "s", "none", "simulated duration; absent = until stopped (SIGINT/SIGTERM)"),
     k("simulation.statics_interval_ticks", "ticks", "200", "largest spacing of quasi-static solves in contact (the spacing adapts below it), 1..=10000"),
-    k("simulation.statics_tolerance", "—", "0.001", "error bound of the quasi-static interpolation, relative to the base moment, (0, 0.1]"),
+    k("simulation.statics_tolerance", "—", "1e-6", "estimated largest error of the quasi-static interpolation between solves, relative to the base moment (absolute in ε), (0, 0.1]"),
     k("simulation.drift_tolerance", "L", "0.002", "drift of the contact position ε after which the modes are re-projected, (0, 0.5)"),
     k("simulation.threads", "—", "0", "threads stepping the whiskers; 0 = one per core (results do not depend on it), 0..=256"),
     k("array.preset", "—", "none", "whisker-array preset: rat-right | rat-left | rat-both (Belli et al. 2018 average rat, 27 whiskers a side, named R_A1 … L_E6)"),

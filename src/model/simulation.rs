@@ -16,19 +16,21 @@
 //! to lie along a face, sliding → rolling at the end of a face ("roll"), and snap at a fold of
 //! the solution branch. Every transition is located in time by root finding (independent of the
 //! step) and changes the mode basis with continuity of U and U̇. The basis also follows the
-//! drift of ε beyond `drift_tolerance`. Friction reverses direction through a stick phase.
+//! drift of ε beyond `drift_tolerance`, to the nearest node of the mode table (see [`drift`]).
+//! Friction reverses direction through a stick phase.
 
 // The phase holds its knots by value and solve errors carry their state by value: both are rare
 // or bounded, and boxing them would allocate on the physics thread.
 #![allow(clippy::large_enum_variant, clippy::result_large_err)]
 
+pub mod drift;
 pub mod track;
 
 use std::sync::Arc;
 
 use crate::model::contact::{Obstacle, Probe, RestPolyline, Shape, Touch, V2};
 use crate::model::drive::{BaseMotion, Drive, DriveState};
-use crate::model::dynamics::profile::{Condition, QsProfile, StaticShape};
+use crate::model::dynamics::profile::QsProfile;
 use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump};
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
@@ -37,7 +39,11 @@ use crate::model::statics::{
     WhiskerPoint,
 };
 use crate::model::whisker::Whisker;
-use track::{hermite, Interp, Knot, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y};
+use drift::{DriftLadder, ShapeProjections};
+use track::{
+    extrapolate_cubic, hermite, Interp, Knot, PastKnot, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N, Q_SIGMA,
+    Q_X, Q_Y,
+};
 
 /// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,8 +124,8 @@ pub struct SimParams {
     pub statics_interval: u32,
     /// ε drift that triggers a re-projection on the modes at the new ε.
     pub drift_tolerance: f64,
-    /// Bound on the linear predictor's error between knots, relative to the base moment; the
-    /// knot interval adapts to it.
+    /// Bound on the estimated interpolation error of the quasi-static track between knots,
+    /// relative to the base moment (absolute in ε); the knot interval adapts to it.
     pub statics_tolerance: f64,
 }
 
@@ -130,7 +136,7 @@ impl Default for SimParams {
             modes: 8,
             statics_interval: 200,
             drift_tolerance: 0.002,
-            statics_tolerance: 1e-3,
+            statics_tolerance: 1e-6,
         }
     }
 }
@@ -151,6 +157,10 @@ pub struct ModeBank {
     pub pinned: ModeTable,
     /// Clamped condition.
     pub clamped: ModeTable,
+    /// The pinned table's nodes with their overlaps (for drift).
+    pub pinned_ladder: DriftLadder,
+    /// The clamped table's nodes with their overlaps (for drift).
+    pub clamped_ladder: DriftLadder,
     free: Vec<(f64, Arc<FreeModes>)>,
 }
 
@@ -159,25 +169,17 @@ impl ModeBank {
     /// ratio, `n` modes.
     pub fn new(tip_ratios: &[f64], n: usize) -> Result<Self, ModeError> {
         let lo = tip_ratios.iter().copied().fold(0.5f64, f64::min).min(0.5) * 0.999;
+        let build = |cond| -> Result<(ModeTable, DriftLadder), ModeError> {
+            let t = ModeTable::build(cond, n, lo, 0.95, ModeTable::DEFAULT_SPACING)?;
+            let l = DriftLadder::build(&t, n)?;
+            Ok((t, l))
+        };
         let (pinned, clamped) = std::thread::scope(|s| {
-            let p = s.spawn(|| {
-                ModeTable::build(
-                    TipCondition::Pinned,
-                    n,
-                    lo,
-                    0.95,
-                    ModeTable::DEFAULT_SPACING,
-                )
-            });
-            let c = ModeTable::build(
-                TipCondition::Clamped,
-                n,
-                lo,
-                0.95,
-                ModeTable::DEFAULT_SPACING,
-            );
+            let p = s.spawn(|| build(TipCondition::Pinned));
+            let c = build(TipCondition::Clamped);
             (p.join().expect("table thread"), c)
         });
+        let ((pinned, pinned_ladder), (clamped, clamped_ladder)) = (pinned?, clamped?);
         let mut free: Vec<(f64, Arc<FreeModes>)> = Vec::new();
         for &r in tip_ratios {
             if free.iter().any(|(x, _)| *x == r) {
@@ -188,8 +190,10 @@ impl ModeBank {
             free.push((r, Arc::new(FreeModes { exact, basis })));
         }
         Ok(Self {
-            pinned: pinned?,
-            clamped: clamped?,
+            pinned,
+            clamped,
+            pinned_ladder,
+            clamped_ladder,
             free,
         })
     }
@@ -279,6 +283,9 @@ const M0_SCALE_FLOOR: f64 = 0.01;
 /// How far ahead [physics steps] a new contact reads the direction in which it will slide when
 /// its first-order slip vanishes (see `solve_new_contact`).
 const START_LOOKAHEAD_STEPS: f64 = 2.0;
+
+/// How far before a fold [physics steps] the release velocity of a snap is read.
+const FOLD_LEAD_STEPS: f64 = 2.0;
 
 /// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
 /// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
@@ -399,6 +406,9 @@ struct ContactState {
     det_sign: f64,
     /// Steps to the next knot (adapted to the curvature of the path).
     interval: u32,
+    /// The knot before a on the same smooth stretch of the path (none after a contact starts,
+    /// an event or a friction change): with a, the cubic predictor of the next knot.
+    prev: Option<PastKnot>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -411,22 +421,6 @@ enum Phase {
         ignore: Option<usize>,
     },
     Contact(ContactState),
-}
-
-/// Projections of the static shapes used by the forcing and the jumps, on the current basis.
-#[derive(Debug, Clone, Default)]
-struct ShapeProjections {
-    /// ∫s²·1·V_i (base translation).
-    translation: Vec<f64>,
-    /// ∫s²(1 − s)V_i (base rotation).
-    rotation: Vec<f64>,
-    /// ∫s²φ_d V_i.
-    disp: Vec<f64>,
-    /// ∫s²φ_a V_i.
-    slope: Vec<f64>,
-    /// The shapes.
-    phi_d: StaticShape,
-    phi_a: StaticShape,
 }
 
 /// One whisker's simulation state.
@@ -446,6 +440,8 @@ pub struct WhiskerSim {
     next_basis: ModeBasis,
     propagator: Propagator,
     proj: ShapeProjections,
+    /// The drift-ladder node the basis sits on (pinned or clamped), if it does.
+    node: Option<usize>,
     state: ModalState,
     scratch: ModalState,
     overlap: Vec<f64>,
@@ -507,13 +503,8 @@ impl WhiskerSim {
             basis: ModeBasis::with_capacity(TipCondition::Free, n),
             next_basis: ModeBasis::with_capacity(TipCondition::Free, n),
             propagator: Propagator::new(),
-            proj: ShapeProjections {
-                translation: Vec::with_capacity(n),
-                rotation: Vec::with_capacity(n),
-                disp: Vec::with_capacity(n),
-                slope: Vec::with_capacity(n),
-                ..Default::default()
-            },
+            proj: ShapeProjections::with_capacity(n),
+            node: None,
             state: ModalState::zeros(n),
             scratch: ModalState::zeros(n),
             overlap: vec![0.0; n * n],
@@ -735,34 +726,12 @@ impl WhiskerSim {
         let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
         self.propagator
             .prepare(&self.basis, k_s, zeta, self.params.dt);
-        let eps = self.basis.eps;
-        let n = self.basis.len();
-        let cond = self.basis.condition;
-        let (phi_d, phi_a) = match cond {
-            TipCondition::Free => (StaticShape::default(), StaticShape::default()),
-            TipCondition::Pinned => (shape(eps, [(0, 1.0), (2, 0.0)]), StaticShape::default()),
-            TipCondition::Clamped => (
-                shape(eps, [(0, 1.0), (1, 0.0)]),
-                shape(eps, [(0, 0.0), (1, 1.0)]),
-            ),
-        };
-        self.proj.phi_d = phi_d;
-        self.proj.phi_a = phi_a;
-        let exact = (cond == TipCondition::Free).then(|| &self.free.exact.modes[..n]);
-        let bref = BasisRef {
+        let exact = (self.basis.condition == TipCondition::Free)
+            .then(|| &self.free.exact.modes[..self.basis.len()]);
+        self.proj.compute(BasisRef {
             basis: &self.basis,
             exact,
-        };
-        for (buf, prof) in [
-            (&mut self.proj.translation, QsProfile::rigid(1.0, 0.0)),
-            (&mut self.proj.rotation, QsProfile::rigid(1.0, -1.0)),
-            (&mut self.proj.disp, QsProfile::with_contact(eps, phi_d)),
-            (&mut self.proj.slope, QsProfile::with_contact(eps, phi_a)),
-        ] {
-            buf.clear();
-            buf.resize(n, 0.0);
-            project_profile(bref, &prof, buf);
-        }
+        });
     }
 
     fn basis_ref(&self) -> BasisRef<'_> {
@@ -776,6 +745,7 @@ impl WhiskerSim {
 
     /// Changes the modal basis to `cond` at `eps` with the quasi-static jump `jump`.
     fn change_basis(&mut self, cond: TipCondition, eps: f64, jump: &QsJump) {
+        self.node = None;
         let n = self.params.modes;
         match cond {
             TipCondition::Free => copy_basis(&self.free.basis, &mut self.next_basis),
@@ -1234,6 +1204,7 @@ impl WhiskerSim {
                     };
                     let mut ns = st;
                     ns.a = k;
+                    ns.prev = None;
                     ns.pending = None;
                     ns.det_sign = k.sol.jac_det.signum();
                     self.phase = Phase::Contact(ns);
@@ -1799,6 +1770,7 @@ impl WhiskerSim {
             pending: None,
             det_sign: k.sol.jac_det.signum(),
             interval: 4,
+            prev: None,
         };
         self.phase = Phase::Contact(st);
         let eps = 1.0 - k.q[Q_SIGMA];
@@ -1888,42 +1860,97 @@ impl WhiskerSim {
         let grid = (ta / dt + 1e-9).floor();
         self.f_valid = false;
         self.interp_cache.set(None);
-        let (tb, solved) = loop {
+        let tol = self.params.statics_tolerance;
+        let max = self.params.statics_interval.max(1);
+        let (tb, solved, e) = loop {
             let tb = (grid + st.interval.max(1) as f64) * dt;
-            let warm = extrapolate(&st.a, tb);
-            let r = self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tb, warm);
-            // A knot far off the predictor may sit on another branch of solutions (Newton
-            // jumped): retry closer before accepting it.
-            if let (Ok(kb), true) = (&r, st.interval > 1) {
-                let h = tb - ta;
-                let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
-                let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
-                let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
-                if e_m.max(e_s) > 8.0 * self.params.statics_tolerance.max(1e-3) {
+            let h = tb - ta;
+            // Predictor: the cubic through the previous knot and a where the path is smooth
+            // there, else the tangent at a.
+            let (predicted, predicted_rate) = match &st.prev {
+                Some(p) => extrapolate_cubic(p, &PastKnot::of(&st.a), tb),
+                None => {
+                    let mut v = st.a.q;
+                    for (v, d) in v.iter_mut().zip(&st.a.qd) {
+                        *v += d * h;
+                    }
+                    (v, st.a.qd)
+                }
+            };
+            let r = self.solve_knot(
+                scene,
+                st.obstacle,
+                st.feature,
+                &st.a.spec,
+                tb,
+                unknowns_of(&predicted),
+            );
+            let kb = match &r {
+                Ok(kb) => kb,
+                // Past the end of the branch (a fold, the tip): close in on it with shorter
+                // intervals, so that the last knots before it are dense where its rates grow.
+                Err(_) if st.interval > 1 => {
                     st.interval = (st.interval / 4).max(1);
                     continue;
                 }
+                Err(_) => break (tb, r, 0.0),
+            };
+            // Error of the predictor: relative to the base moment (κ_qs), absolute in ε.
+            let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
+            let miss = ((kb.q[Q_M0] - predicted[Q_M0]).abs() / m_scale)
+                .max((kb.q[Q_SIGMA] - predicted[Q_SIGMA]).abs());
+            // A knot far off the predictor may sit on another branch of solutions (Newton
+            // jumped): retry closer before accepting it.
+            if miss > 8e-3 && st.interval > 1 {
+                st.interval = (st.interval / 4).max(1);
+                continue;
             }
-            break (tb, r);
+            // q⁗ of the path (relative to the moment scale; ε absolute), estimated from the
+            // predictor's miss.
+            let q4 = match &st.prev {
+                // The cubic predictor misses the value by q⁗·H²h²/24 and the rate by
+                // q⁗·H·h·(H + h)/12 (H = h + h_p); the rate's miss grows first where the path
+                // stops being polynomial (approaching a fold).
+                Some(p) => {
+                    let big = h + (ta - p.t);
+                    let rate_miss = ((kb.qd[Q_M0] - predicted_rate[Q_M0]).abs() / m_scale)
+                        .max((kb.qd[Q_SIGMA] - predicted_rate[Q_SIGMA]).abs());
+                    (miss * 24.0 / (big * big * h * h))
+                        .max(rate_miss * 12.0 / (big * h * (big + h)))
+                }
+                // Without history: from the interpolant's own third derivative (an estimate of
+                // order h⁻¹ in q⁗, conservative for small h).
+                None => {
+                    let third = |i: usize| {
+                        (6.0 * (st.a.qd[i] + kb.qd[i]) / (h * h)
+                            - 12.0 * (kb.q[i] - st.a.q[i]) / (h * h * h))
+                            .abs()
+                    };
+                    2.0 * (third(Q_M0) / m_scale).max(third(Q_SIGMA)) / h
+                }
+            };
+            // The Hermite interpolant's largest error on [a, b], q⁗h⁴/384. (Its second
+            // derivative, which forces the modes, errs by O(q⁗h²) but with zero mean over each
+            // interval: the modes, far slower than 1/h, respond to it at the order of h⁴ too.)
+            let e = q4 * h.powi(4) / 384.0 / tol;
+            // Rejected above the tolerance (the interval shrinks and b is solved again).
+            if e > 1.0 && st.interval > 1 {
+                st.interval = shrink(st.interval, e);
+                continue;
+            }
+            break (tb, r, e);
         };
         match solved {
             Ok(kb) => {
-                // Step-size control: the error of the linear predictor measures how curved the
-                // path is; the cubic Hermite interpolant between knots is far more accurate than
-                // it. Grow the interval while it stays below `statics_tolerance` relative to the
-                // base moment (and absolute in ε), shrink it above.
-                let h = tb - ta;
-                let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
-                let e_m = (kb.q[Q_M0] - (st.a.q[Q_M0] + st.a.qd[Q_M0] * h)).abs() / m_scale;
-                let e_s = (kb.q[Q_SIGMA] - (st.a.q[Q_SIGMA] + st.a.qd[Q_SIGMA] * h)).abs();
-                let e = e_m.max(e_s) / self.params.statics_tolerance;
-                let max = self.params.statics_interval.max(1);
-                st.interval = if e < 0.125 {
+                // Step-size control: the error estimate grows as h²…h⁴; aim at 0.5·tol, at
+                // most doubling per knot.
+                st.interval = if e < 0.5 / 16.0 {
                     (st.interval * 2).min(max)
                 } else if e > 1.0 {
-                    (st.interval / 2).max(1)
+                    shrink(st.interval, e)
                 } else {
-                    st.interval
+                    let grow = (0.5 / e).powf(0.25);
+                    (((st.interval as f64) * grow).floor() as u32).clamp(1, max)
                 };
                 st.b = kb;
                 st.pending = None;
@@ -2137,24 +2164,60 @@ impl WhiskerSim {
             self.transition(scene, e, st.b);
             return;
         }
+        if st.b.t > st.a.t {
+            st.prev = Some(PastKnot::of(&st.a));
+        }
         st.a = st.b;
         self.phase = Phase::Contact(st);
         self.maybe_drift(scene, st.a.t);
         self.schedule_next_knot(scene);
     }
 
+    /// Moves the basis with the contact: when ε has drifted more than the drift tolerance from
+    /// the basis' ε, to the table node nearest to it — through the drift ladder once the basis
+    /// sits on a node (a contact starts, and events happen, at any ε).
     fn maybe_drift(&mut self, scene: &Scene, t: f64) {
         let Phase::Contact(st) = &self.phase else {
             return;
         };
-        if self.basis.condition == TipCondition::Free {
+        let cond = self.basis.condition;
+        if cond == TipCondition::Free {
             return;
         }
         let ip = self.interp(st, t);
         let eps = 1.0 - ip.v[Q_SIGMA];
-        if (eps - self.basis.eps).abs() > self.params.drift_tolerance {
-            let cond = self.basis.condition;
-            self.change_basis(cond, eps, &QsJump::default());
+        if (eps - self.basis.eps).abs() <= self.params.drift_tolerance {
+            return;
+        }
+        let (lo, hi) = self.bank.pinned.range();
+        if !(lo..=hi).contains(&eps) {
+            self.flags |= flag::OUTSIDE_TABLE;
+        }
+        let ladder = match cond {
+            TipCondition::Pinned => &self.bank.pinned_ladder,
+            _ => &self.bank.clamped_ladder,
+        };
+        let target = ladder.nearest(eps);
+        match self.node {
+            _ if ladder.modes() != self.basis.len() => {
+                self.change_basis(cond, eps, &QsJump::default());
+            }
+            Some(k) if k == target => {}
+            Some(k) => {
+                ladder.climb(k, target, &mut self.state, &mut self.scratch);
+                copy_basis(ladder.basis(target), &mut self.basis);
+                self.proj.copy_from(ladder.projections(target));
+                let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
+                self.propagator
+                    .prepare(&self.basis, k_s, zeta, self.params.dt);
+                self.f_valid = false;
+                self.node = Some(target);
+            }
+            None => {
+                let eps_node = ladder.eps(target);
+                self.change_basis(cond, eps_node, &QsJump::default());
+                self.node = Some(target);
+            }
         }
         let _ = scene;
     }
@@ -2171,8 +2234,14 @@ impl WhiskerSim {
         let (u_old, mut ud_old) = self.knot_qs(&k);
         if e == EV_FOLD || e == EV_QUASI_STATIC {
             // At a fold the quasi-static rates diverge; the whisker leaves it with the velocity
-            // it had on the branch, taken from the last regular knot.
-            ud_old = self.knot_qs(&st.a).1;
+            // it had on the branch a fixed lead before it (not at the last knot, which would
+            // make the release depend on where the knots fell).
+            let tl = t - FOLD_LEAD_STEPS * self.params.dt;
+            let warm = unknowns_of(&hermite(&st.a, &k, tl).v);
+            let lead = self
+                .solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tl, warm)
+                .ok();
+            ud_old = self.knot_qs(lead.as_ref().unwrap_or(&st.a)).1;
         }
         // Candidate follow-ups, tried in order; None = free.
         let mut candidates: [Option<(Feature, WhiskerPoint)>; 2] = [None, None];
@@ -2192,6 +2261,7 @@ impl WhiskerSim {
                         let mut ns = st;
                         ns.a = nk;
                         ns.b = nk;
+                        ns.prev = None;
                         ns.pending = None;
                         ns.det_sign = nk.sol.jac_det.signum();
                         self.phase = Phase::Contact(ns);
@@ -2322,6 +2392,7 @@ impl WhiskerSim {
                         pending: None,
                         det_sign: nk.sol.jac_det.signum(),
                         interval: 4,
+                        prev: None,
                     };
                     self.phase = Phase::Contact(ns);
                     let eps = 1.0 - nk.q[Q_SIGMA];
@@ -2473,33 +2544,6 @@ fn copy_basis(src: &ModeBasis, dst: &mut ModeBasis) {
     dst.at_base.extend_from_slice(&src.at_base);
 }
 
-/// The static shape with a clamped base and two conditions (component, value) at ε.
-fn shape(eps: f64, at_eps: [(usize, f64); 2]) -> StaticShape {
-    StaticShape::from_conditions([
-        Condition {
-            s: 1.0,
-            which: 0,
-            value: 0.0,
-        },
-        Condition {
-            s: 1.0,
-            which: 1,
-            value: 0.0,
-        },
-        Condition {
-            s: eps,
-            which: at_eps[0].0,
-            value: at_eps[0].1,
-        },
-        Condition {
-            s: eps,
-            which: at_eps[1].0,
-            value: at_eps[1].1,
-        },
-    ])
-    .expect("static shapes are determined for 0 < ε < 1")
-}
-
 /// A surface moved by `v` (reduced).
 fn translated(s: Surface, v: V2) -> Surface {
     match s {
@@ -2524,6 +2568,13 @@ fn unknowns_of(v: &[f64; NQ]) -> Unknowns {
         force: [v[Q_FX], v[Q_FY]],
         sigma: v[Q_SIGMA],
     }
+}
+
+/// The knot interval after an error estimate `e` > 1 (relative to the tolerance, ∝ h⁴):
+/// aimed at half the tolerance, at most a quarter of the old one, at least one step.
+fn shrink(interval: u32, e: f64) -> u32 {
+    let f = (0.5 / e).powf(0.25).max(0.25);
+    (((interval as f64) * f).floor() as u32).clamp(1, interval.saturating_sub(1).max(1))
 }
 
 /// Linear extrapolation of a knot's unknowns to time t (predictor of the continuation).

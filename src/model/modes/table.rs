@@ -168,6 +168,18 @@ impl ModeTable {
         self.nodes
     }
 
+    /// ε of node `k` (nodes are uniform in ln(ε/(1−ε))).
+    pub fn node_eps(&self, k: usize) -> f64 {
+        inv_logit(self.u_lo + k.min(self.nodes - 1) as f64 * self.du).clamp(self.lo, self.hi)
+    }
+
+    /// The node nearest to `eps` in ln(ε/(1−ε)) (the end nodes beyond the range).
+    pub fn nearest_node(&self, eps: f64) -> usize {
+        let eps = eps.clamp(self.lo, self.hi);
+        let u = ((logit(eps) - self.u_lo) / self.du).round();
+        (u.max(0.0) as usize).min(self.nodes - 1)
+    }
+
     /// The interpolated basis at `eps` (clamped to the table range), first `n` modes.
     pub fn basis(&self, eps: f64, n: usize) -> ModeBasis {
         let mut b = ModeBasis::with_capacity(self.condition, n);

@@ -54,6 +54,58 @@ pub struct Interp {
     pub dd: [f64; NQ],
 }
 
+/// A knot's time, values and rates: what the spacing control and the predictor keep of a knot
+/// the track has passed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PastKnot {
+    /// Time [s].
+    pub t: f64,
+    /// Values of the interpolated quantities.
+    pub q: [f64; NQ],
+    /// Their time derivatives.
+    pub qd: [f64; NQ],
+}
+
+impl PastKnot {
+    /// The values and rates of `k`.
+    pub fn of(k: &Knot) -> Self {
+        Self {
+            t: k.t,
+            q: k.q,
+            qd: k.qd,
+        }
+    }
+}
+
+/// Values and rates at `t` of the cubic Hermite polynomial through `p` and `a`, extrapolated
+/// beyond `a.t`: the predictor of the next knot. At `a.t + h`, with H = a.t + h − p.t, the value
+/// misses by q⁗·H²h²/24 — 16·(H/h)² times the largest interpolation error on `[a.t, a.t + h]`,
+/// q⁗·h⁴/384 — and the rate by q⁗·H·h·(H + h)/12.
+pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64; NQ]) {
+    let h = a.t - p.t;
+    let u = (t - p.t) / h;
+    let (u2, u3) = (u * u, u * u * u);
+    let (h00, h10, h01, h11) = (
+        2.0 * u3 - 3.0 * u2 + 1.0,
+        u3 - 2.0 * u2 + u,
+        -2.0 * u3 + 3.0 * u2,
+        u3 - u2,
+    );
+    let (d00, d10, d01, d11) = (
+        6.0 * u2 - 6.0 * u,
+        3.0 * u2 - 4.0 * u + 1.0,
+        -6.0 * u2 + 6.0 * u,
+        3.0 * u2 - 2.0 * u,
+    );
+    let (mut v, mut d) = ([0.0; NQ], [0.0; NQ]);
+    for i in 0..NQ {
+        let (p0, m0, p1, m1) = (p.q[i], p.qd[i] * h, a.q[i], a.qd[i] * h);
+        v[i] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
+        d[i] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h;
+    }
+    (v, d)
+}
+
 /// Interpolates between `a` and `b` at `t` (clamped into [a.t, b.t]).
 pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
     let h = b.t - a.t;
@@ -95,6 +147,36 @@ pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cubic_extrapolation_is_exact_for_cubics_and_has_the_stated_error_for_quartics() {
+        let knot = |t: f64, f: &dyn Fn(f64) -> (f64, f64)| {
+            let mut k = PastKnot {
+                t,
+                q: [0.0; NQ],
+                qd: [0.0; NQ],
+            };
+            (k.q[0], k.qd[0]) = f(t);
+            k
+        };
+        let cubic = |t: f64| (1.0 - 2.0 * t + 0.5 * t * t * t, -2.0 + 1.5 * t * t);
+        let quartic = |t: f64| (t.powi(4), 4.0 * t.powi(3));
+        let (hp, h) = (0.2, 0.1);
+        for (f, q4) in [
+            (&cubic as &dyn Fn(f64) -> (f64, f64), 0.0),
+            (&quartic, 24.0),
+        ] {
+            let (p, a) = (knot(0.3, f), knot(0.5, f));
+            let (v, d) = extrapolate_cubic(&p, &a, 0.5 + h);
+            let big = hp + h;
+            let err = v[0] - f(0.5 + h).0;
+            let stated = q4 * big * big * h * h / 24.0;
+            assert!((err.abs() - stated).abs() < 1e-13, "{err} vs {stated}");
+            let err = d[0] - f(0.5 + h).1;
+            let stated = q4 * big * h * (big + h) / 12.0;
+            assert!((err.abs() - stated).abs() < 1e-12, "{err} vs {stated}");
+        }
+    }
 
     #[test]
     fn hermite_reproduces_cubics() {

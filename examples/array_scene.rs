@@ -1,0 +1,66 @@
+//! Steps the both-sides array of `benches/engine.rs` (54 whiskers, 20 kHz, 8 modes, 8 Hz
+//! whisking, in air or against the wall) for a given simulated time after a 0.25 s warm-up and
+//! prints the time per millisecond simulated: a quick figure between criterion runs, and a
+//! target for `perf record` that leaves the start-up out.
+//!
+//! `cargo run --release --example array_scene -- [air|wall] [SECONDS] [THREADS]`
+
+use std::time::Instant;
+
+use whisker_emu::config::Scenario;
+use whisker_emu::engine::stepper::Stepper;
+use whisker_emu::model::simulation::PhaseKind;
+use whisker_emu::scenario::{build, Origin};
+
+const WALL: &str =
+    "[[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\nfriction = 0.4\n";
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let scene = args.get(1).map_or("wall", String::as_str);
+    let seconds: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1.0);
+    let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let obstacles = match scene {
+        "air" => "",
+        "wall" => WALL,
+        other => {
+            eprintln!("unknown scene `{other}` (air | wall)");
+            std::process::exit(2);
+        }
+    };
+    let text = format!(
+        "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
+         [array]\npreset = \"rat-both\"\n\
+         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\noffset_deg = -25.0\nphase_deg = -90.0\n{obstacles}"
+    );
+    let s = Scenario::from_toml(&text, "array_scene").expect("scenario");
+    let origin = Origin {
+        name: "array_scene".into(),
+        dir: ".".into(),
+    };
+    let b = build(&s, &origin).expect("build");
+    let bank = Stepper::mode_bank(&b).expect("modes");
+    let mut st = Stepper::with_lanes(&b, bank, threads).expect("stepper");
+    while st.time() < 0.25 {
+        st.advance(20);
+    }
+    let batches = (seconds * 1000.0).round().max(1.0) as u64;
+    let mut in_contact = 0usize;
+    let start = Instant::now();
+    for _ in 0..batches {
+        st.advance(20);
+        in_contact += st
+            .frame()
+            .iter()
+            .filter(|s| s.phase != PhaseKind::Free)
+            .count();
+    }
+    let el = start.elapsed().as_secs_f64();
+    println!(
+        "{scene}, {threads} thread(s): {:.1} µs per ms simulated ({:.2}× real time), {:.0} ns per whisker-step, {:.1} whiskers in contact on average",
+        el * 1e6 / batches as f64,
+        batches as f64 * 1e-3 / el,
+        el * 1e9 / (batches as f64 * 20.0 * 54.0),
+        in_contact as f64 / batches as f64
+    );
+}

@@ -1,0 +1,290 @@
+//! What the dynamics derive from a mode basis (the projections of the rigid motions and of the
+//! static contact shapes), and the drift ladder: while a contact slides along the whisker its
+//! basis moves between neighbouring nodes of the mode table, with each node's basis, its
+//! projections and the overlap matrices to both neighbours computed at start — a drift is then a
+//! matrix-vector product instead of a re-projection (eq 35) with modes evaluated off their ε.
+
+use crate::model::dynamics::profile::{Condition, QsProfile, StaticShape};
+use crate::model::dynamics::projection::{overlap_matrix, project_profile, BasisRef};
+use crate::model::dynamics::ModalState;
+use crate::model::modes::{ModeBasis, ModeError, ModeTable, TipCondition};
+
+/// Projections of the static shapes used by the forcing and the jumps, on one basis.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ShapeProjections {
+    /// ∫s²·1·V_i (base translation).
+    pub translation: Vec<f64>,
+    /// ∫s²(1 − s)V_i (base rotation).
+    pub rotation: Vec<f64>,
+    /// ∫s²φ_d V_i.
+    pub disp: Vec<f64>,
+    /// ∫s²φ_a V_i.
+    pub slope: Vec<f64>,
+    /// The static shape of a unit displacement at ε (pinned and clamped; zero when free).
+    pub phi_d: StaticShape,
+    /// The static shape of a unit slope at ε (clamped; zero otherwise).
+    pub phi_a: StaticShape,
+}
+
+impl ShapeProjections {
+    /// Empty vectors with room for `n` modes.
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            translation: Vec::with_capacity(n),
+            rotation: Vec::with_capacity(n),
+            disp: Vec::with_capacity(n),
+            slope: Vec::with_capacity(n),
+            ..Default::default()
+        }
+    }
+
+    /// Computes the projections on `basis` (allocation-free once sized).
+    pub fn compute(&mut self, basis: BasisRef<'_>) {
+        let b = basis.basis;
+        let (eps, n) = (b.eps, b.len());
+        let (phi_d, phi_a) = match b.condition {
+            TipCondition::Free => (StaticShape::default(), StaticShape::default()),
+            TipCondition::Pinned => (shape(eps, [(0, 1.0), (2, 0.0)]), StaticShape::default()),
+            TipCondition::Clamped => (
+                shape(eps, [(0, 1.0), (1, 0.0)]),
+                shape(eps, [(0, 0.0), (1, 1.0)]),
+            ),
+        };
+        self.phi_d = phi_d;
+        self.phi_a = phi_a;
+        for (buf, prof) in [
+            (&mut self.translation, QsProfile::rigid(1.0, 0.0)),
+            (&mut self.rotation, QsProfile::rigid(1.0, -1.0)),
+            (&mut self.disp, QsProfile::with_contact(eps, phi_d)),
+            (&mut self.slope, QsProfile::with_contact(eps, phi_a)),
+        ] {
+            buf.clear();
+            buf.resize(n, 0.0);
+            project_profile(basis, &prof, buf);
+        }
+    }
+
+    /// Copies `src` into `self` without allocating (once sized).
+    pub fn copy_from(&mut self, src: &Self) {
+        for (d, s) in [
+            (&mut self.translation, &src.translation),
+            (&mut self.rotation, &src.rotation),
+            (&mut self.disp, &src.disp),
+            (&mut self.slope, &src.slope),
+        ] {
+            d.clear();
+            d.extend_from_slice(s);
+        }
+        self.phi_d = src.phi_d;
+        self.phi_a = src.phi_a;
+    }
+}
+
+/// The static shape with a clamped base and two conditions (component, value) at ε.
+pub(crate) fn shape(eps: f64, at_eps: [(usize, f64); 2]) -> StaticShape {
+    StaticShape::from_conditions([
+        Condition {
+            s: 1.0,
+            which: 0,
+            value: 0.0,
+        },
+        Condition {
+            s: 1.0,
+            which: 1,
+            value: 0.0,
+        },
+        Condition {
+            s: eps,
+            which: at_eps[0].0,
+            value: at_eps[0].1,
+        },
+        Condition {
+            s: eps,
+            which: at_eps[1].0,
+            value: at_eps[1].1,
+        },
+    ])
+    .expect("static shapes are determined for 0 < ε < 1")
+}
+
+/// The nodes of one mode table with their bases, projections and neighbour overlaps.
+#[derive(Debug, Clone)]
+pub struct DriftLadder {
+    table: ModeTable,
+    n: usize,
+    bases: Vec<ModeBasis>,
+    proj: Vec<ShapeProjections>,
+    /// `up[k]`: node k → k + 1, n × n row-major (`new i`, `old j`); `down[k]`: k + 1 → k.
+    up: Vec<f64>,
+    down: Vec<f64>,
+}
+
+impl DriftLadder {
+    /// The ladder of `table` with `n` modes (at most the table's).
+    pub fn build(table: &ModeTable, n: usize) -> Result<Self, ModeError> {
+        let n = n.min(table.n_modes());
+        let nodes = table.nodes();
+        let bases: Vec<ModeBasis> = (0..nodes)
+            .map(|k| table.basis(table.node_eps(k), n))
+            .collect();
+        let proj = bases
+            .iter()
+            .map(|b| {
+                let mut p = ShapeProjections::with_capacity(n);
+                p.compute(BasisRef::table(b));
+                p
+            })
+            .collect();
+        let mut up = vec![0.0; nodes.saturating_sub(1) * n * n];
+        let mut down = vec![0.0; nodes.saturating_sub(1) * n * n];
+        for k in 0..nodes.saturating_sub(1) {
+            let (a, b) = (BasisRef::table(&bases[k]), BasisRef::table(&bases[k + 1]));
+            overlap_matrix(a, b, &mut up[k * n * n..(k + 1) * n * n]);
+            overlap_matrix(b, a, &mut down[k * n * n..(k + 1) * n * n]);
+        }
+        Ok(Self {
+            table: table.clone(),
+            n,
+            bases,
+            proj,
+            up,
+            down,
+        })
+    }
+
+    /// Modes per node.
+    pub fn modes(&self) -> usize {
+        self.n
+    }
+
+    /// Tip condition.
+    pub fn condition(&self) -> TipCondition {
+        self.table.condition()
+    }
+
+    /// The node nearest to `eps`.
+    pub fn nearest(&self, eps: f64) -> usize {
+        self.table.nearest_node(eps)
+    }
+
+    /// ε of node `k`.
+    pub fn eps(&self, k: usize) -> f64 {
+        self.bases[k].eps
+    }
+
+    /// The basis at node `k`.
+    pub fn basis(&self, k: usize) -> &ModeBasis {
+        &self.bases[k]
+    }
+
+    /// The projections at node `k`.
+    pub(crate) fn projections(&self, k: usize) -> &ShapeProjections {
+        &self.proj[k]
+    }
+
+    /// Moves `state` from node `from` to node `to` through every node between (each step the
+    /// exact overlap of neighbouring bases, as [`crate::model::dynamics::projection::reproject`]
+    /// would compute it). `scratch` is a state of the same size.
+    pub fn climb(&self, from: usize, to: usize, state: &mut ModalState, scratch: &mut ModalState) {
+        let n = self.n;
+        debug_assert_eq!(state.len(), n);
+        let mut k = from;
+        while k != to {
+            let (m, next) = if to > k {
+                (&self.up[k * n * n..(k + 1) * n * n], k + 1)
+            } else {
+                (&self.down[(k - 1) * n * n..k * n * n], k - 1)
+            };
+            scratch.resize(n);
+            for i in 0..n {
+                let row = &m[i * n..(i + 1) * n];
+                let (mut q, mut qd) = (0.0, 0.0);
+                for j in 0..n {
+                    q += row[j] * state.q[j];
+                    qd += row[j] * state.qd[j];
+                }
+                scratch.q[i] = q;
+                scratch.qd[i] = qd;
+            }
+            std::mem::swap(state, scratch);
+            k = next;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ladder(cond: TipCondition, n: usize) -> DriftLadder {
+        let t = ModeTable::build(cond, n, 0.1, 0.6, ModeTable::DEFAULT_SPACING).unwrap();
+        DriftLadder::build(&t, n).unwrap()
+    }
+
+    /// A state on the three lowest modes.
+    fn low_mode_state(n: usize) -> ModalState {
+        let mut s = ModalState::zeros(n);
+        s.q[..3].copy_from_slice(&[1.0, -0.4, 0.1]);
+        s.qd[..3].copy_from_slice(&[-20.0, 35.0, 5.0]);
+        s
+    }
+
+    /// Largest difference on the three lowest modes between climbing `from → to` node by node
+    /// and one direct projection, and after climbing back.
+    fn climb_errors(l: &DriftLadder, from: usize, to: usize) -> (f64, f64) {
+        let n = l.modes();
+        let s0 = low_mode_state(n);
+        let (mut s, mut scratch) = (s0.clone(), ModalState::zeros(n));
+        l.climb(from, to, &mut s, &mut scratch);
+        let mut o = vec![0.0; n * n];
+        overlap_matrix(
+            BasisRef::table(l.basis(from)),
+            BasisRef::table(l.basis(to)),
+            &mut o,
+        );
+        let mut direct = 0.0f64;
+        for i in 0..3 {
+            let d: f64 = (0..n).map(|j| o[i * n + j] * s0.q[j]).sum();
+            direct = direct.max((s.q[i] - d).abs());
+        }
+        l.climb(to, from, &mut s, &mut scratch);
+        let back = (0..3).map(|i| (s.q[i] - s0.q[i]).abs()).fold(0.0, f64::max);
+        (direct, back)
+    }
+
+    /// Climbing node by node and one direct projection across the same span are both exact
+    /// overlaps; they differ by what the truncated basis loses on the way, which shrinks as
+    /// modes are added (a wrong overlap, or one applied the wrong way, would not). Climbing back
+    /// returns to the start up to the O(Δε) the projection drops at the contact (the old
+    /// displacement is continued straight below its ε) — with any number of modes.
+    #[test]
+    fn climbing_converges_to_the_direct_projection_with_more_modes() {
+        for cond in [TipCondition::Pinned, TipCondition::Clamped] {
+            let (l8, l16) = (ladder(cond, 8), ladder(cond, 16));
+            let (d8, b8) = climb_errors(&l8, 40, 52);
+            let (d16, b16) = climb_errors(&l16, 40, 52);
+            assert!(l8.eps(52) - l8.eps(40) > 0.03);
+            assert!(d8 < 1e-2 && d16 < 0.5 * d8, "{cond:?}: {d8:e} → {d16:e}");
+            assert!(b8 < 1e-2 && b16 < 1e-2, "{cond:?}: {b8:e}, {b16:e}");
+        }
+    }
+
+    #[test]
+    fn nearest_node_brackets_eps() {
+        let l = ladder(TipCondition::Pinned, 8);
+        for eps in [0.1, 0.2345, 0.4, 0.6] {
+            let k = l.nearest(eps);
+            let lo = if k > 0 { l.eps(k - 1) } else { 0.0 };
+            let hi = if k + 1 < l.bases.len() {
+                l.eps(k + 1)
+            } else {
+                1.0
+            };
+            assert!(lo < eps + 1e-12 && eps < hi + 1e-12, "{eps}: node {k}");
+        }
+        // Projections at a node are those of its basis.
+        let mut p = ShapeProjections::with_capacity(8);
+        p.compute(BasisRef::table(l.basis(20)));
+        assert_eq!(p.rotation, l.projections(20).rotation);
+    }
+}
