@@ -1823,7 +1823,30 @@ impl WhiskerSim {
             };
             spec.friction = Friction::Slide { dir };
         }
-        let kf = self.solve_knot(scene, obstacle, feature, &spec, t, k0.sol.x)?;
+        let kf = match self.solve_knot(scene, obstacle, feature, &spec, t, k0.sol.x) {
+            Ok(k) => k,
+            Err(e) => {
+                // Friction changes the solution, and with it the direction of slip: the
+                // frictionless direction need not be the frictional one. The other direction is
+                // taken if it is consistent (the contact then slips that way); if neither is,
+                // the contact sticks where it is (the frictionless solution holds it with no
+                // tangential force; the friction events take over from there).
+                let Friction::Slide { dir } = spec.friction else {
+                    return Err(e);
+                };
+                let mut other = spec;
+                other.friction = Friction::Slide { dir: -dir };
+                match self.solve_knot(scene, obstacle, feature, &other, t, k0.sol.x) {
+                    Ok(k) if k.rates.slip * -dir >= 0.0 => k,
+                    _ => {
+                        let mut stick = spec;
+                        stick.friction = stick_anchor_for(&k0, &spec);
+                        self.solve_knot(scene, obstacle, feature, &stick, t, k0.sol.x)
+                            .map_err(|_| e)?
+                    }
+                }
+            }
+        };
         if kf.rates.normal < 0.0 && k0.rates.normal > 0.0 && kf.sol.normal.abs() < 1e-6 {
             // Frictional jam: the contact presses without friction, but with friction leaning
             // against its slip the force would have to pull. The quasi-static model has no
