@@ -5,7 +5,7 @@
 use whisker_emu::model::dynamics::events::{
     detachment, project_by_quadrature, release_from_edge, shock, EventSample,
 };
-use whisker_emu::model::dynamics::projection::{overlap_matrix, BasisRef};
+use whisker_emu::model::dynamics::projection::{overlap_matrix, BasisRef, TupleGrid};
 use whisker_emu::model::modes::{ExactModes, ModeBasis, ModeTable, TipCondition};
 use whisker_emu::model::quadrature::CompositeRule;
 use whisker_emu::model::whisker::Whisker;
@@ -526,5 +526,44 @@ fn shock_response_is_linear_in_the_rotation_rate() {
             (2.0 * x.dkappa_per_m_s - y.dkappa_per_m_s).abs()
                 <= 1e-12 * y.dkappa_per_m_s.abs().max(1.0)
         );
+    }
+}
+
+/// The free modes' tuple grid (Taylor steps from the nearest node) against their Bessel form,
+/// over the whole whisker, for 16 modes; and a first-contact overlap computed either way.
+#[test]
+fn tuple_grid_matches_the_exact_modes() {
+    let tip = 0.05;
+    let free = ExactModes::solve(TipCondition::Free, tip, 16).unwrap();
+    let grid = TupleGrid::new(&free.modes, tip);
+    let mut worst: f64 = 0.0;
+    for k in 0..=400 {
+        let s = tip + (1.0 - tip) * k as f64 / 400.0 * 0.999_7 + 1.3e-4;
+        for (i, m) in free.modes.iter().enumerate() {
+            let (a, b) = (grid.at(i, s).as_array(), m.tuple(s).as_array());
+            // Scale: the mode's size there (its tuple components mix units of s).
+            let scale = b.iter().fold(0.0f64, |x, v| x.max(v.abs())).max(1e-3);
+            for c in 0..4 {
+                worst = worst.max((a[c] - b[c]).abs() / scale);
+            }
+        }
+    }
+    assert!(worst < 1e-9, "grid vs Bessel: {worst:e}");
+    let fb = ModeBasis::from_exact(&free.modes);
+    let pinned = ExactModes::solve(TipCondition::Pinned, 0.23, 16).unwrap();
+    let pb = ModeBasis::from_exact(&pinned.modes);
+    let (mut o1, mut o2) = (vec![0.0; 256], vec![0.0; 256]);
+    overlap_matrix(
+        BasisRef::exact(&fb, &free.modes),
+        BasisRef::exact(&pb, &pinned.modes),
+        &mut o1,
+    );
+    overlap_matrix(
+        BasisRef::gridded(&fb, &free.modes, &grid),
+        BasisRef::exact(&pb, &pinned.modes),
+        &mut o2,
+    );
+    for (a, b) in o1.iter().zip(&o2) {
+        assert!((a - b).abs() < 1e-9 * (1.0 + a.abs()), "{a} vs {b}");
     }
 }

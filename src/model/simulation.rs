@@ -31,7 +31,7 @@ use std::sync::Arc;
 use crate::model::contact::{Obstacle, Probe, RestPolyline, Shape, Touch, V2};
 use crate::model::drive::{BaseMotion, Drive, DriveState};
 use crate::model::dynamics::profile::QsProfile;
-use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump};
+use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump, TupleGrid};
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
 use crate::model::statics::{
@@ -148,6 +148,8 @@ pub struct FreeModes {
     pub exact: ExactModes,
     /// Their basis.
     pub basis: ModeBasis,
+    /// Their tuples on a grid over the whisker (fast evaluation at a contact point).
+    pub grid: TupleGrid,
 }
 
 /// Mode tables shared by all whiskers, and the free modes per tip ratio.
@@ -187,7 +189,8 @@ impl ModeBank {
             }
             let exact = ExactModes::solve(TipCondition::Free, r, n)?;
             let basis = ModeBasis::from_exact(&exact.modes);
-            free.push((r, Arc::new(FreeModes { exact, basis })));
+            let grid = TupleGrid::new(&exact.modes, r);
+            free.push((r, Arc::new(FreeModes { exact, basis, grid })));
         }
         Ok(Self {
             pinned,
@@ -726,20 +729,20 @@ impl WhiskerSim {
         let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
         self.propagator
             .prepare(&self.basis, k_s, zeta, self.params.dt);
-        let exact = (self.basis.condition == TipCondition::Free)
-            .then(|| &self.free.exact.modes[..self.basis.len()]);
-        self.proj.compute(BasisRef {
-            basis: &self.basis,
-            exact,
-        });
+        let b = Self::basis_ref_of(&self.free, &self.basis);
+        self.proj.compute(b);
     }
 
     fn basis_ref(&self) -> BasisRef<'_> {
-        let exact = (self.basis.condition == TipCondition::Free)
-            .then(|| &self.free.exact.modes[..self.basis.len()]);
-        BasisRef {
-            basis: &self.basis,
-            exact,
+        Self::basis_ref_of(&self.free, &self.basis)
+    }
+
+    /// `basis` with the free modes' exact form and grid when it is the free basis.
+    fn basis_ref_of<'a>(free: &'a FreeModes, basis: &'a ModeBasis) -> BasisRef<'a> {
+        if basis.condition == TipCondition::Free {
+            BasisRef::gridded(basis, &free.exact.modes[..basis.len()], &free.grid)
+        } else {
+            BasisRef::table(basis)
         }
     }
 
@@ -757,17 +760,8 @@ impl WhiskerSim {
             self.flags |= flag::OUTSIDE_TABLE;
         }
         {
-            let old_exact = (self.basis.condition == TipCondition::Free)
-                .then(|| &self.free.exact.modes[..self.basis.len()]);
-            let old = BasisRef {
-                basis: &self.basis,
-                exact: old_exact,
-            };
-            let new_exact = (cond == TipCondition::Free).then(|| &self.free.exact.modes[..n]);
-            let new = BasisRef {
-                basis: &self.next_basis,
-                exact: new_exact,
-            };
+            let old = Self::basis_ref_of(&self.free, &self.basis);
+            let new = Self::basis_ref_of(&self.free, &self.next_basis);
             reproject(
                 old,
                 new,

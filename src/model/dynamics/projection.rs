@@ -22,19 +22,92 @@ const DEGENERATE: f64 = 1e-4;
 const TAYLOR_TERMS: usize = 32;
 
 /// A mode basis and, when available, its exact modes (needed to evaluate the modes far from
-/// their own ε; table bases are evaluated near ε by the local Taylor expansion).
+/// their own ε; table bases are evaluated near ε by the local Taylor expansion) and a grid of
+/// their tuples (evaluated from the nearest node by the same expansion, instead of Bessel
+/// functions).
 #[derive(Debug, Clone, Copy)]
 pub struct BasisRef<'a> {
     /// The basis.
     pub basis: &'a ModeBasis,
     /// Exact modes of the same basis, in the same order.
     pub exact: Option<&'a [ExactMode]>,
+    /// Tuples of the same modes on a grid in s.
+    pub grid: Option<&'a TupleGrid>,
+}
+
+/// The tuples of a set of modes on a geometric grid in s over `[s_lo, 1]`, so that a mode is
+/// evaluated anywhere by one or two Taylor steps of its equation from the nearest node
+/// ([`propagate_tuple`], accurate to rounding over such distances) — a few hundred
+/// nanoseconds instead of the microseconds its Bessel form costs.
+#[derive(Debug, Clone)]
+pub struct TupleGrid {
+    kappa: Vec<f64>,
+    ln_lo: f64,
+    step: f64,
+    nodes: usize,
+    /// Node-major: node k, mode i at `k·n + i`.
+    tuples: Vec<ShapeTuple>,
+}
+
+impl TupleGrid {
+    /// Relative spacing of the nodes (Δs/s).
+    pub const SPACING: f64 = 0.02;
+
+    /// The grid of `modes` over `[s_lo, 1]`.
+    pub fn new(modes: &[ExactMode], s_lo: f64) -> Self {
+        let n = modes.len();
+        let ln_lo = s_lo.ln();
+        let nodes = ((-ln_lo) / Self::SPACING).ceil().max(1.0) as usize + 1;
+        let step = -ln_lo / (nodes - 1) as f64;
+        let mut tuples = Vec::with_capacity(nodes * n);
+        for k in 0..nodes {
+            let s = Self::node_s(ln_lo, step, k, nodes);
+            tuples.extend(modes.iter().map(|m| m.tuple(s)));
+        }
+        Self {
+            kappa: modes.iter().map(|m| m.kappa).collect(),
+            ln_lo,
+            step,
+            nodes,
+            tuples,
+        }
+    }
+
+    fn node_s(ln_lo: f64, step: f64, k: usize, nodes: usize) -> f64 {
+        if k + 1 == nodes {
+            1.0
+        } else {
+            (ln_lo + k as f64 * step).exp()
+        }
+    }
+
+    /// Number of modes.
+    pub fn len(&self) -> usize {
+        self.kappa.len()
+    }
+
+    /// True when the grid holds no mode.
+    pub fn is_empty(&self) -> bool {
+        self.kappa.is_empty()
+    }
+
+    /// Tuple of mode `i` at `s` (within the grid's range).
+    pub fn at(&self, i: usize, s: f64) -> ShapeTuple {
+        let n = self.kappa.len();
+        let k = (((s.ln() - self.ln_lo) / self.step).round().max(0.0) as usize).min(self.nodes - 1);
+        let sk = Self::node_s(self.ln_lo, self.step, k, self.nodes);
+        propagate_tuple(self.kappa[i], sk, self.tuples[k * n + i], s)
+    }
 }
 
 impl<'a> BasisRef<'a> {
     /// A basis without exact modes.
     pub fn table(basis: &'a ModeBasis) -> Self {
-        Self { basis, exact: None }
+        Self {
+            basis,
+            exact: None,
+            grid: None,
+        }
     }
 
     /// A basis with its exact modes.
@@ -42,6 +115,16 @@ impl<'a> BasisRef<'a> {
         Self {
             basis,
             exact: Some(exact),
+            grid: None,
+        }
+    }
+
+    /// A basis with its exact modes and their tuple grid (used wherever it covers s).
+    pub fn gridded(basis: &'a ModeBasis, exact: &'a [ExactMode], grid: &'a TupleGrid) -> Self {
+        Self {
+            basis,
+            exact: Some(exact),
+            grid: Some(grid),
         }
     }
 
@@ -52,6 +135,8 @@ impl<'a> BasisRef<'a> {
             b.at_eps[i]
         } else if s == 1.0 {
             b.at_base[i]
+        } else if let Some(g) = self.grid.filter(|g| i < g.len()) {
+            g.at(i, s)
         } else if let Some(ex) = self.exact {
             ex[i].tuple(s)
         } else {
