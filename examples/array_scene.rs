@@ -1,9 +1,10 @@
 //! Steps the both-sides array of `benches/engine.rs` (54 whiskers, 20 kHz, 8 modes, 8 Hz
-//! whisking, in air or against the wall) for a given simulated time after a 0.25 s warm-up and
-//! prints the time per millisecond simulated: a quick figure between criterion runs, and a
-//! target for `perf record` that leaves the start-up out.
+//! whisking, in air or against the wall) or the embedded default scene for a given simulated
+//! time after a 0.25 s warm-up and prints the time per millisecond simulated and the spread of
+//! the time per 1 ms batch: a quick figure between criterion runs, the batches a real-time run
+//! must fit into its millisecond, and a target for `perf record` that leaves the start-up out.
 //!
-//! `cargo run --release --example array_scene -- [air|wall] [SECONDS] [THREADS]`
+//! `cargo run --release --example array_scene -- [air|wall|default] [SECONDS] [THREADS]`
 
 use std::time::Instant;
 
@@ -21,18 +22,22 @@ fn main() {
     let seconds: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1.0);
     let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
     let obstacles = match scene {
-        "air" => "",
+        "air" | "default" => "",
         "wall" => WALL,
         other => {
-            eprintln!("unknown scene `{other}` (air | wall)");
+            eprintln!("unknown scene `{other}` (air | wall | default)");
             std::process::exit(2);
         }
     };
-    let text = format!(
-        "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
-         [array]\npreset = \"rat-both\"\n\
-         [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\noffset_deg = -25.0\nphase_deg = -90.0\n{obstacles}"
-    );
+    let text = if scene == "default" {
+        whisker_emu::config::DEFAULT_TOML.to_string()
+    } else {
+        format!(
+            "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
+             [array]\npreset = \"rat-both\"\n\
+             [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\noffset_deg = -25.0\nphase_deg = -90.0\n{obstacles}"
+        )
+    };
     let s = Scenario::from_toml(&text, "array_scene").expect("scenario");
     let origin = Origin {
         name: "array_scene".into(),
@@ -45,10 +50,15 @@ fn main() {
         st.advance(20);
     }
     let batches = (seconds * 1000.0).round().max(1.0) as u64;
+    let every = b.publish_every as u64;
+    let whiskers = st.frame().len();
     let mut in_contact = 0usize;
+    let mut batch_us = Vec::with_capacity(batches as usize);
     let start = Instant::now();
     for _ in 0..batches {
-        st.advance(20);
+        let t = Instant::now();
+        st.advance(every);
+        batch_us.push(t.elapsed().as_secs_f64() * 1e6);
         in_contact += st
             .frame()
             .iter()
@@ -56,11 +66,24 @@ fn main() {
             .count();
     }
     let el = start.elapsed().as_secs_f64();
+    let batch_s = every as f64 / b.physics_rate_hz as f64;
+    let per_ms = el * 1e-3 / (batches as f64 * batch_s);
+    batch_us.sort_by(f64::total_cmp);
+    let q = |p: f64| batch_us[((batch_us.len() - 1) as f64 * p).round() as usize];
+    let over = batch_us.iter().filter(|&&t| t > batch_s * 1e6).count();
     println!(
-        "{scene}, {threads} thread(s): {:.1} µs per ms simulated ({:.2}× real time), {:.0} ns per whisker-step, {:.1} whiskers in contact on average",
-        el * 1e6 / batches as f64,
-        batches as f64 * 1e-3 / el,
-        el * 1e9 / (batches as f64 * 20.0 * 54.0),
+        "{scene}, {threads} thread(s): {:.1} µs per ms simulated ({:.2}× real time), {:.0} ns per whisker-step, {:.1} of {whiskers} whiskers in contact on average",
+        per_ms * 1e6,
+        1e-3 / per_ms,
+        el * 1e9 / (batches as f64 * every as f64 * whiskers as f64),
         in_contact as f64 / batches as f64
+    );
+    println!(
+        "  time per {:.0} ms batch: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs; {over} of {batches} longer than the batch",
+        batch_s * 1e3,
+        q(0.5),
+        q(0.99),
+        q(0.999),
+        q(1.0)
     );
 }

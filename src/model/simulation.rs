@@ -817,11 +817,45 @@ impl WhiskerSim {
         t: f64,
         warm: Unknowns,
     ) -> Result<Knot, StaticsError> {
+        self.solve_knot_from(scene, obstacle, feature, spec_base, t, warm, false)
+    }
+
+    /// A knot continued along the track from a prediction (at most
+    /// [`statics::CONTINUATION_ITERATIONS`] Newton iterations).
+    #[allow(clippy::too_many_arguments)]
+    fn continue_knot(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        spec_base: &ContactSpec,
+        t: f64,
+        warm: Unknowns,
+    ) -> Result<Knot, StaticsError> {
+        self.solve_knot_from(scene, obstacle, feature, spec_base, t, warm, true)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_knot_from(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        spec_base: &ContactSpec,
+        t: f64,
+        warm: Unknowns,
+        continued: bool,
+    ) -> Result<Knot, StaticsError> {
         let b = self.base_state(scene, t);
         let clamp = self.clamp_at(&b);
         let mut spec = *spec_base;
         spec.surface = self.surface_at(&scene.obstacles[obstacle], feature, t);
-        let sol = statics::solve_runtime(&clamp, &spec, warm)?;
+        let r = if continued {
+            statics::solve_runtime_continued(&clamp, &spec, warm)
+        } else {
+            statics::solve_runtime(&clamp, &spec, warm)
+        };
+        let sol = r?;
         let motion = self.motion_at(&b, obstacle, scene);
         let rates = sol.rates(&clamp, &spec, &motion);
         let k = self.pack(t, clamp, spec, sol, rates, &b);
@@ -1894,7 +1928,7 @@ impl WhiskerSim {
                     (v, st.a.qd)
                 }
             };
-            let r = self.solve_knot(
+            let r = self.continue_knot(
                 scene,
                 st.obstacle,
                 st.feature,
@@ -2100,7 +2134,7 @@ impl WhiskerSim {
                 tm = 0.5 * (lo.t + hi.t);
             }
             let warm = unknowns_of(&hermite(&lo, &hi, tm).v);
-            let k = match self.solve_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
+            let k = match self.continue_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
                 Ok(k) => k,
                 Err(_) => {
                     // The branch ends before tm: treat the failure point as the event side.
@@ -2137,11 +2171,12 @@ impl WhiskerSim {
         let (mut lo, mut hi) = (st.a, tb);
         let mut last_err = None;
         for _ in 0..40 {
-            if hi - lo.t <= 1e-9 * hi.abs().max(1e-3) {
+            // To 10 ns (or 1e-9 of t): far below a step, and each halving is a solve.
+            if hi - lo.t <= (1e-9 * hi.abs()).max(1e-8) {
                 break;
             }
             let tm = 0.5 * (lo.t + hi);
-            match self.solve_knot(
+            match self.continue_knot(
                 scene,
                 st.obstacle,
                 st.feature,

@@ -557,6 +557,15 @@ fn solve_small(a: &[[f64; 4]; 4], b: &[f64; 4], n: usize) -> (Option<[f64; 4]>, 
     (Some(x), det)
 }
 
+/// Newton iterations a solve may take ([`solve`]); a continuation from a nearby solution
+/// needs 1–4, a first contact from the rest shape up to ~20 (σ_c moves at most 0.02 each).
+pub const MAX_ITERATIONS: usize = 40;
+
+/// Newton iterations a continuation from a nearby solution may take before the solve counts
+/// as failed ([`solve_runtime_continued`]): past the end of a branch it cannot converge, and
+/// the caller is bisecting toward that end.
+pub const CONTINUATION_ITERATIONS: usize = 12;
+
 /// Newton's method from `start`. Converged when the scaled step falls below 1e-13.
 pub fn solve(
     clamp: &Clamp,
@@ -564,11 +573,21 @@ pub fn solve(
     start: Unknowns,
     integ: Integrator,
 ) -> Result<Solution, StaticsError> {
+    solve_within(clamp, spec, start, integ, MAX_ITERATIONS)
+}
+
+/// [`solve`] with at most `max_iter` Newton iterations.
+pub fn solve_within(
+    clamp: &Clamp,
+    spec: &ContactSpec,
+    start: Unknowns,
+    integ: Integrator,
+    max_iter: usize,
+) -> Result<Solution, StaticsError> {
     let mut x = start;
     if spec.at == WhiskerPoint::Tip {
         x.sigma = clamp.sigma_tip;
     }
-    let max_iter = 40;
     let mut last_norm = f64::INFINITY;
     for it in 0..max_iter {
         if spec.at == WhiskerPoint::Interior
@@ -838,6 +857,22 @@ pub fn solve_runtime(
     start: Unknowns,
 ) -> Result<Solution, StaticsError> {
     solve(clamp, spec, start, Integrator::Fixed(RUNTIME_STEPS))
+}
+
+/// Solves with the run-time integrator, continuing from a nearby solution: at most
+/// [`CONTINUATION_ITERATIONS`] Newton iterations.
+pub fn solve_runtime_continued(
+    clamp: &Clamp,
+    spec: &ContactSpec,
+    start: Unknowns,
+) -> Result<Solution, StaticsError> {
+    solve_within(
+        clamp,
+        spec,
+        start,
+        Integrator::Fixed(RUNTIME_STEPS),
+        CONTINUATION_ITERATIONS,
+    )
 }
 
 /// Solves with the adaptive reference integrator (tolerance 1e-13).
