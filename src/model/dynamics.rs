@@ -72,6 +72,8 @@ impl ModalState {
 pub struct Propagator {
     coeffs: Vec<StepCoeffs>,
     dt: f64,
+    /// Steps since tiny amplitudes were last flushed to zero.
+    since_flush: u32,
 }
 
 impl Propagator {
@@ -80,6 +82,7 @@ impl Propagator {
         Self {
             coeffs: Vec::with_capacity(MAX_MODES),
             dt: 0.0,
+            since_flush: 0,
         }
     }
 
@@ -104,22 +107,36 @@ impl Propagator {
     /// Advances `state` one step with modal forcing `f0` at the step's start and `f1` at its
     /// end (eq 42, reduced units per s²).
     #[inline]
-    pub fn step(&self, state: &mut ModalState, f0: &[f64], f1: &[f64]) {
+    pub fn step(&mut self, state: &mut ModalState, f0: &[f64], f1: &[f64]) {
         let n = self.coeffs.len();
         let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
         for i in 0..n {
             (q[i], qd[i]) = self.coeffs[i].apply(q[i], qd[i], f0[i], f1[i]);
         }
+        self.count_step(state);
+    }
+
+    /// Flushes tiny amplitudes every [`propagator::FLUSH_EVERY`] steps.
+    #[inline]
+    fn count_step(&mut self, state: &mut ModalState) {
+        self.since_flush += 1;
+        if self.since_flush >= propagator::FLUSH_EVERY {
+            self.since_flush = 0;
+            for v in state.q.iter_mut().chain(state.qd.iter_mut()) {
+                *v = propagator::flush_tiny(*v);
+            }
+        }
     }
 
     /// Advances `state` one step without forcing.
     #[inline]
-    pub fn step_free(&self, state: &mut ModalState) {
+    pub fn step_free(&mut self, state: &mut ModalState) {
         let n = self.coeffs.len();
         let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
         for i in 0..n {
             (q[i], qd[i]) = self.coeffs[i].apply_free(q[i], qd[i]);
         }
+        self.count_step(state);
     }
 }
 

@@ -1122,17 +1122,22 @@ impl WhiskerSim {
             ddd = (ip.dd[Q_M0] - ar * m1_a) / m1_d;
             add = ar;
         }
+        let n = self.basis.len();
+        let p = &self.proj;
         let out = if start { &mut self.f0 } else { &mut self.f1 };
-        for i in 0..self.basis.len() {
-            out[i] = -(a_perp * self.proj.translation[i]
-                + theta_dd * self.proj.rotation[i]
-                + ddd * self.proj.disp[i]
-                + add * self.proj.slope[i]);
+        let rows = p.translation[..n]
+            .iter()
+            .zip(&p.rotation[..n])
+            .zip(&p.disp[..n])
+            .zip(&p.slope[..n]);
+        for (o, (((tr, ro), di), sl)) in out[..n].iter_mut().zip(rows) {
+            *o = -(a_perp * tr + theta_dd * ro + ddd * di + add * sl);
         }
     }
 
     /// A jump `dr` of the drive rate at t: the frame's impulse, and in contact the jump of the
     /// quasi-static velocity (the track restarts at t).
+    #[inline(never)]
     fn apply_kink(&mut self, scene: &Scene, t: f64, dr: f64) {
         self.apply_base_jump(scene, t, dr, 0.0);
     }
@@ -1401,6 +1406,7 @@ impl WhiskerSim {
         (hi, probe.touch())
     }
 
+    #[inline(never)]
     fn begin_contact(&mut self, scene: &Scene, t: f64, obstacle: usize, touch: Touch) {
         if touch == Touch::Landing {
             self.land(scene, t, obstacle);
@@ -2206,6 +2212,7 @@ impl WhiskerSim {
     }
 
     /// Called when the dynamics reach knot b: apply a pending event or move on.
+    #[inline(never)]
     fn advance_track(&mut self, scene: &Scene) {
         self.f_valid = false;
         self.interp_cache.set(None);
@@ -2228,6 +2235,7 @@ impl WhiskerSim {
     /// Moves the basis with the contact: when ε has drifted more than the drift tolerance from
     /// the basis' ε, to the table node nearest to it — through the drift ladder once the basis
     /// sits on a node (a contact starts, and events happen, at any ε).
+    #[inline(never)]
     fn maybe_drift(&mut self, scene: &Scene, t: f64) {
         let Phase::Contact(st) = &self.phase else {
             return;
@@ -2275,6 +2283,7 @@ impl WhiskerSim {
     }
 
     /// Applies the transition flagged by event function `e` at knot `k`.
+    #[inline(never)]
     fn transition(&mut self, scene: &Scene, e: usize, k: Knot) {
         self.f_valid = false;
         self.interp_cache.set(None);

@@ -10,8 +10,11 @@
 //! impulse response, `G = Σ c_n t^n` with `c₀ = 0, c₁ = 1,
 //! (n+2)(n+1)c_{n+2} = −2ζω(n+1)c_{n+1} − ω²c_n`, integrated term by term against the hats.
 //!
-//! Amplitudes that decay below [`FLUSH_BELOW`] are set to zero: a whisker resting in air would
-//! otherwise decay into subnormal numbers within ~20 s, where arithmetic is ~50× slower.
+//! Amplitudes that decay below [`FLUSH_BELOW`] are set to zero ([`flush_tiny`], which the
+//! propagator applies every [`FLUSH_EVERY`] steps rather than at every one, where its compare
+//! cost an eighth of a step): a whisker resting in air would otherwise decay into subnormal
+//! numbers within ~20 s, where arithmetic is ~50× slower; from 1e-150 to the subnormal range
+//! takes a mode seconds, not 256 steps.
 
 /// Coefficients of one mode's step: `q' = a·q + b·q̇ + g0·f0 + g1·f1`,
 /// `q̇' = c·q + d·q̇ + h0·f0 + h1·f1`.
@@ -42,8 +45,12 @@ pub const FLUSH_BELOW: f64 = 1e-150;
 /// Below this ωh the Γ coefficients come from the Taylor series.
 const SERIES_BELOW: f64 = 0.5;
 
+/// Steps between two flushes of tiny amplitudes.
+pub const FLUSH_EVERY: u32 = 256;
+
+/// `x`, or 0 if it is below [`FLUSH_BELOW`] in magnitude.
 #[inline(always)]
-fn flush(x: f64) -> f64 {
+pub fn flush_tiny(x: f64) -> f64 {
     if x.abs() < FLUSH_BELOW {
         0.0
     } else {
@@ -121,18 +128,15 @@ impl StepCoeffs {
     #[inline(always)]
     pub fn apply(&self, q: f64, qd: f64, f0: f64, f1: f64) -> (f64, f64) {
         (
-            flush(self.a * q + self.b * qd + self.g0 * f0 + self.g1 * f1),
-            flush(self.c * q + self.d * qd + self.h0 * f0 + self.h1 * f1),
+            self.a * q + self.b * qd + self.g0 * f0 + self.g1 * f1,
+            self.c * q + self.d * qd + self.h0 * f0 + self.h1 * f1,
         )
     }
 
     /// Advances `(q, q̇)` by one step without forcing.
     #[inline(always)]
     pub fn apply_free(&self, q: f64, qd: f64) -> (f64, f64) {
-        (
-            flush(self.a * q + self.b * qd),
-            flush(self.c * q + self.d * qd),
-        )
+        (self.a * q + self.b * qd, self.c * q + self.d * qd)
     }
 }
 
@@ -234,10 +238,13 @@ mod tests {
     fn decayed_amplitudes_become_exact_zeros() {
         let c = StepCoeffs::new(5000.0, 0.1, 1e-3);
         let (mut q, mut v) = (1.0, 0.0);
-        for _ in 0..100_000 {
+        for k in 0..100_000 {
             (q, v) = c.apply_free(q, v);
-            assert!(q == 0.0 || q.abs() >= FLUSH_BELOW, "subnormal {q}");
-            assert!(v == 0.0 || v.abs() >= FLUSH_BELOW);
+            if k % FLUSH_EVERY == 0 {
+                (q, v) = (flush_tiny(q), flush_tiny(v));
+            }
+            assert!(q == 0.0 || q.abs() >= f64::MIN_POSITIVE, "subnormal {q}");
+            assert!(v == 0.0 || v.abs() >= f64::MIN_POSITIVE);
         }
         assert_eq!((q, v), (0.0, 0.0));
     }
