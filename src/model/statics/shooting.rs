@@ -193,6 +193,34 @@ fn inv_s4(s: f64) -> f64 {
 pub fn integrate_fixed(
     shot: &Shot,
     steps: usize,
+    node: impl FnMut(f64, &[f64; DIM], f64),
+) -> EndState {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { integrate_fixed_avx2(shot, steps, node) };
+        }
+    }
+    integrate_fixed_body(shot, steps, node)
+}
+
+/// [`integrate_fixed`] compiled for AVX2 (wider vectors for the 21 state components; the same
+/// operations in the same order, so the same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn integrate_fixed_avx2(
+    shot: &Shot,
+    steps: usize,
+    node: impl FnMut(f64, &[f64; DIM], f64),
+) -> EndState {
+    integrate_fixed_body(shot, steps, node)
+}
+
+#[inline(always)]
+fn integrate_fixed_body(
+    shot: &Shot,
+    steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM], f64),
 ) -> EndState {
     let mut z = [0.0; 21];
@@ -360,6 +388,17 @@ pub fn rest_parabola(a: f64, sigma: f64) -> (f64, [f64; 2]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX2 build of the integrator (used when the CPU has it) and the generic one give the
+    /// same bits: results do not depend on the machine's vector width.
+    #[test]
+    fn vector_width_does_not_change_results() {
+        for steps in [24, 48] {
+            let a = integrate_fixed(&shot(), steps, |_, _, _| {});
+            let b = integrate_fixed_body(&shot(), steps, |_, _, _| {});
+            assert_eq!(a, b);
+        }
+    }
 
     fn shot() -> Shot {
         Shot {
