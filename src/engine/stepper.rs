@@ -148,8 +148,14 @@ impl Stepper {
                 // whiskers belong to other lanes, and per-tick writes would bounce cache lines.
                 let mut out = WhiskerSample::default();
                 let (mut ev, mut fl) = (0u32, 0u32);
-                for tick in ticks {
-                    sim.step(sc, tick, &mut out);
+                // Only the batch's last step fills a sample (the frame is made of those).
+                if let Some((last, first)) = ticks.split_last() {
+                    for tick in first {
+                        let (e, f) = sim.step_quiet(sc, tick);
+                        ev |= e;
+                        fl |= f;
+                    }
+                    sim.step(sc, last, &mut out);
                     ev |= out.events;
                     fl |= out.flags;
                 }

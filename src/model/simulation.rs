@@ -264,6 +264,9 @@ pub mod flag {
     /// need a pulling force, and the contact slips to first order so it cannot stick); it runs
     /// frictionless.
     pub const FRICTION_JAM: u32 = 16;
+    /// The flags a sample reports for its own step only (all of them): cleared after each.
+    pub const TRANSIENT: u32 =
+        LARGE_DEFLECTION | SECOND_CONTACT | SOLVE_FAILED | OUTSIDE_TABLE | FRICTION_JAM;
     /// Names in bit order.
     pub const NAMES: [&str; 5] = [
         "large_deflection",
@@ -1010,6 +1013,23 @@ impl WhiskerSim {
     /// Advances the whisker over `[t0, t1]` (one physics step) and writes the base signals at
     /// `t1` into `out`. No allocation.
     pub fn step(&mut self, scene: &Scene, tick: &Tick, out: &mut WhiskerSample) {
+        self.advance(scene, tick);
+        self.sample(scene, tick.t1, out);
+    }
+
+    /// [`Self::step`] without the sample, for the ticks between two published ones: returns
+    /// the step's events and flags, as the sample would carry them.
+    pub fn step_quiet(&mut self, scene: &Scene, tick: &Tick) -> (u32, u32) {
+        self.advance(scene, tick);
+        if self.second && matches!(self.phase, Phase::Contact(_)) {
+            self.flags |= flag::SECOND_CONTACT;
+        }
+        let flags = self.flags;
+        self.flags &= !flag::TRANSIENT;
+        (self.events, flags)
+    }
+
+    fn advance(&mut self, scene: &Scene, tick: &Tick) {
         let (t0, t1) = (tick.t0, tick.t1);
         self.events = 0;
         // The scene is fixed within a step, not across steps (commands may change it).
@@ -1046,7 +1066,6 @@ impl WhiskerSim {
                 self.maybe_drift(scene, t1);
             }
         }
-        self.sample(scene, t1, out);
     }
 
     fn next_breakpoint(&mut self, scene: &Scene, t: f64, t1: f64) -> (f64, Action) {
@@ -2577,11 +2596,7 @@ impl WhiskerSim {
         }
         s.moment_nm = self.setup.whisker.ei_base_n_m2() * s.kappa_per_m;
         s.flags = self.flags;
-        self.flags &= !(flag::SECOND_CONTACT
-            | flag::LARGE_DEFLECTION
-            | flag::OUTSIDE_TABLE
-            | flag::SOLVE_FAILED
-            | flag::FRICTION_JAM);
+        self.flags &= !flag::TRANSIENT;
         *out = s;
     }
 }
