@@ -41,8 +41,8 @@ use crate::model::statics::{
 use crate::model::whisker::Whisker;
 use drift::{DriftLadder, ShapeProjections};
 use track::{
-    extrapolate_cubic, hermite, Interp, Knot, PastKnot, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N, Q_SIGMA,
-    Q_X, Q_Y,
+    extrapolate_cubic, hermite, hermite_one, Interp, Knot, PastKnot, NQ, Q_A, Q_FX, Q_FY, Q_M0,
+    Q_N, Q_SIGMA, Q_X, Q_Y,
 };
 
 /// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
@@ -786,8 +786,7 @@ impl WhiskerSim {
     /// track quantities.
     fn qs_profiles(&self, v: &[f64; NQ], d: &[f64; NQ]) -> (QsProfile, QsProfile) {
         let eps = self.basis.eps;
-        let m1_d = self.proj.phi_d.tuple(1.0).m;
-        let m1_a = self.proj.phi_a.tuple(1.0).m;
+        let [m1_d, m1_a] = self.proj.m1;
         let clamped = self.basis.condition == TipCondition::Clamped;
         let (a, ad) = if clamped {
             (v[Q_A], d[Q_A])
@@ -1133,12 +1132,15 @@ impl WhiskerSim {
         let theta_dd = b.angular_accel;
         let (mut ddd, mut add) = (0.0, 0.0);
         if let Phase::Contact(st) = &self.phase {
-            let ip = self.interp(st, t);
-            let m1_d = self.proj.phi_d.tuple(1.0).m;
-            let m1_a = self.proj.phi_a.tuple(1.0).m;
+            // Only the two accelerations are needed here (not the whole interpolant).
+            let [m1_d, m1_a] = self.proj.m1;
             let clamped = self.basis.condition == TipCondition::Clamped;
-            let ar = if clamped { ip.dd[Q_A] } else { 0.0 };
-            ddd = (ip.dd[Q_M0] - ar * m1_a) / m1_d;
+            let ar = if clamped {
+                hermite_one(&st.a, &st.b, t, Q_A).2
+            } else {
+                0.0
+            };
+            ddd = (hermite_one(&st.a, &st.b, t, Q_M0).2 - ar * m1_a) / m1_d;
             add = ar;
         }
         let n = self.basis.len();
@@ -1938,6 +1940,7 @@ impl WhiskerSim {
         self.interp_cache.set(None);
         let tol = self.params.statics_tolerance;
         let max = self.params.statics_interval.max(1);
+        st.interval = st.interval.clamp(1, max);
         let (tb, solved, e) = loop {
             let tb = (grid + st.interval.max(1) as f64) * dt;
             let h = tb - ta;
@@ -2263,8 +2266,7 @@ impl WhiskerSim {
         if cond == TipCondition::Free {
             return;
         }
-        let ip = self.interp(st, t);
-        let eps = 1.0 - ip.v[Q_SIGMA];
+        let eps = 1.0 - hermite_one(&st.a, &st.b, t, Q_SIGMA).0;
         if (eps - self.basis.eps).abs() <= self.params.drift_tolerance {
             return;
         }

@@ -24,6 +24,8 @@ pub(crate) struct ShapeProjections {
     pub phi_d: StaticShape,
     /// The static shape of a unit slope at ε (clamped; zero otherwise).
     pub phi_a: StaticShape,
+    /// `s⁴φ_d''` and `s⁴φ_a''` at the base (their base curvatures per unit amplitude).
+    pub m1: [f64; 2],
 }
 
 impl ShapeProjections {
@@ -52,6 +54,7 @@ impl ShapeProjections {
         };
         self.phi_d = phi_d;
         self.phi_a = phi_a;
+        self.m1 = [phi_d.tuple(1.0).m, phi_a.tuple(1.0).m];
         for (buf, prof) in [
             (&mut self.translation, QsProfile::rigid(1.0, 0.0)),
             (&mut self.rotation, QsProfile::rigid(1.0, -1.0)),
@@ -77,6 +80,7 @@ impl ShapeProjections {
         }
         self.phi_d = src.phi_d;
         self.phi_a = src.phi_a;
+        self.m1 = src.m1;
     }
 }
 

@@ -106,6 +106,34 @@ pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64
     (v, d)
 }
 
+/// Value, rate and second derivative of quantity `i` alone of the interpolant between `a` and
+/// `b` at `t` (clamped into [a.t, b.t]): the same numbers as [`hermite`]'s, for the per-step
+/// uses that need one or two quantities.
+pub fn hermite_one(a: &Knot, b: &Knot, t: f64, i: usize) -> (f64, f64, f64) {
+    let h = b.t - a.t;
+    if h <= 0.0 {
+        return (b.q[i], b.qd[i], 0.0);
+    }
+    let u = ((t - a.t) / h).clamp(0.0, 1.0);
+    let (u2, u3) = (u * u, u * u * u);
+    let (p0, m0, p1, m1) = (a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h);
+    let v = (2.0 * u3 - 3.0 * u2 + 1.0) * p0
+        + (u3 - 2.0 * u2 + u) * m0
+        + (-2.0 * u3 + 3.0 * u2) * p1
+        + (u3 - u2) * m1;
+    let d = ((6.0 * u2 - 6.0 * u) * p0
+        + (3.0 * u2 - 4.0 * u + 1.0) * m0
+        + (-6.0 * u2 + 6.0 * u) * p1
+        + (3.0 * u2 - 2.0 * u) * m1)
+        / h;
+    let dd = ((12.0 * u - 6.0) * p0
+        + (6.0 * u - 4.0) * m0
+        + (-12.0 * u + 6.0) * p1
+        + (6.0 * u - 2.0) * m1)
+        / (h * h);
+    (v, d, dd)
+}
+
 /// Interpolates between `a` and `b` at `t` (clamped into [a.t, b.t]).
 pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
     let h = b.t - a.t;
@@ -230,6 +258,7 @@ mod tests {
         let (a, b) = (mk(ta, qa, qda), mk(tb, qb, qdb));
         for t in [0.1, 0.2, 0.33, 0.4] {
             let i = hermite(&a, &b, t);
+            assert_eq!(hermite_one(&a, &b, t, 0), (i.v[0], i.d[0], i.dd[0]));
             assert!((i.v[0] - f(t)).abs() < 1e-14);
             assert!((i.d[0] - df(t)).abs() < 1e-13);
             assert!((i.dd[0] - (-2.0 + 3.0 * t)).abs() < 1e-12);
