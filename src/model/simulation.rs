@@ -584,15 +584,15 @@ impl WhiskerSim {
                     sigma_end,
                 };
                 let l = self.l;
-                let end = statics::shooting::integrate_fixed(&shot, 64, |_, y, _| {
+                let end = statics::shooting::integrate_profile(&shot, 64, |_, y| {
                     out.push([y[0] * l, y[1] * l])
                 });
                 let beyond = (self.sigma_tip - sigma_end) * l;
                 if beyond > 0.0 {
                     let last = *out.last().expect("a profile");
                     out.push([
-                        last[0] + beyond * end.y[2].cos(),
-                        last[1] + beyond * end.y[2].sin(),
+                        last[0] + beyond * end[2].cos(),
+                        last[1] + beyond * end[2].sin(),
                     ]);
                 }
             }
@@ -1733,7 +1733,7 @@ impl WhiskerSim {
         };
         self.deflected.clear();
         let buf = &mut self.deflected;
-        let end = statics::shooting::integrate_fixed(&shot, statics::RUNTIME_STEPS, |_, y, _| {
+        let end = statics::shooting::integrate_profile(&shot, statics::RUNTIME_STEPS, |_, y| {
             buf.push([y[0] * l, y[1] * l])
         });
         let beyond = (self.sigma_tip - sigma_end) * l;
@@ -1746,13 +1746,10 @@ impl WhiskerSim {
         if beyond > 1e-9 {
             let c = self.deflected[n - 1];
             let from = [
-                c[0] + 1e-3 * beyond * end.y[2].cos(),
-                c[1] + 1e-3 * beyond * end.y[2].sin(),
+                c[0] + 1e-3 * beyond * end[2].cos(),
+                c[1] + 1e-3 * beyond * end[2].sin(),
             ];
-            let tip = [
-                c[0] + beyond * end.y[2].cos(),
-                c[1] + beyond * end.y[2].sin(),
-            ];
+            let tip = [c[0] + beyond * end[2].cos(), c[1] + beyond * end[2].sin()];
             return o.intersects_polyline(&[from, tip], k.t);
         }
         false
@@ -1778,14 +1775,14 @@ impl WhiskerSim {
             sigma_end: sigma0,
         };
         let rest_end =
-            statics::shooting::integrate_fixed(&shot, statics::RUNTIME_STEPS, |_, _, _| {});
-        let psi = rest_end.y[2];
+            statics::shooting::integrate_profile(&shot, statics::RUNTIME_STEPS, |_, _| {});
+        let psi = rest_end[2];
         let tc = [psi.cos(), psi.sin()];
         let nc = [-psi.sin(), psi.cos()];
         let inside = o.interior_point(t);
         let rel = [
-            inside[0] / self.l - rest_end.y[0],
-            inside[1] / self.l - rest_end.y[1],
+            inside[0] / self.l - rest_end[0],
+            inside[1] / self.l - rest_end[1],
         ];
         let side = if rel[0] * nc[0] + rel[1] * nc[1] >= 0.0 {
             1.0
@@ -1795,7 +1792,7 @@ impl WhiskerSim {
         let orient = match surface {
             Surface::Line { d, .. } => (tc[0] * d[0] + tc[1] * d[1]).signum(),
             Surface::Circle { c, .. } => {
-                let q = [rest_end.y[0] - c[0], rest_end.y[1] - c[1]];
+                let q = [rest_end[0] - c[0], rest_end[1] - c[1]];
                 (tc[0] * -q[1] + tc[1] * q[0]).signum()
             }
             Surface::Point { .. } => 1.0,
@@ -2108,7 +2105,7 @@ impl WhiskerSim {
         };
         let mut pts = [[0.0; 2]; STEPS + 2];
         let mut n = 0;
-        let end = statics::shooting::integrate_fixed(&shot, STEPS, |_, y, _| {
+        let end = statics::shooting::integrate_profile(&shot, STEPS, |_, y| {
             pts[n] = [y[0] * l, y[1] * l];
             n += 1;
         });
@@ -2117,8 +2114,8 @@ impl WhiskerSim {
         if beyond > 0.0 {
             let last = pts[n - 1];
             pts[n] = [
-                last[0] + beyond * end.y[2].cos(),
-                last[1] + beyond * end.y[2].sin(),
+                last[0] + beyond * end[2].cos(),
+                last[1] + beyond * end[2].sin(),
             ];
             n += 1;
         }

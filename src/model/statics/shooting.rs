@@ -257,6 +257,71 @@ fn integrate_fixed_body(
     finish_with(&full, [d[0], d[1], d[2], d[3]], max_def)
 }
 
+/// The profile alone: RK4 on the same grid as [`integrate_fixed`] for `(x, y, ψ, m)` without
+/// sensitivities (a third of the work), calling `node(σ, y)` at every grid node; returns the end
+/// state. Same operations on these components as [`integrate_fixed`], so the same values.
+pub fn integrate_profile(
+    shot: &Shot,
+    steps: usize,
+    mut node: impl FnMut(f64, &[f64; DIM]),
+) -> [f64; DIM] {
+    // (x, y, ψ, m, cos ψ, sin ψ, cos φ, sin φ)
+    #[inline(always)]
+    fn f(inv_s4: f64, z: &[f64; 8], shot: &Shot) -> [f64; 8] {
+        let (cp, sp, cphi) = (z[4], z[5], z[6]);
+        let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+        let psi_rate = c_int + z[3] * inv_s4;
+        [
+            cp,
+            sp,
+            psi_rate,
+            shot.force[0] * sp - shot.force[1] * cp,
+            -sp * psi_rate,
+            cp * psi_rate,
+            -z[7] * c_int,
+            cphi * c_int,
+        ]
+    }
+    #[inline(always)]
+    fn axpy8(z: &[f64; 8], h: f64, k: &[f64; 8]) -> [f64; 8] {
+        let mut out = *z;
+        for i in 0..8 {
+            out[i] += h * k[i];
+        }
+        out
+    }
+    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
+    let mut z = [
+        shot.base[0],
+        shot.base[1],
+        shot.angle,
+        shot.m0,
+        ca,
+        sa,
+        1.0,
+        0.0,
+    ];
+    let s_end = 1.0 - shot.sigma_end;
+    let ratio = s_end.powf(1.0 / steps as f64);
+    let mut s = 1.0;
+    node(0.0, &[z[0], z[1], z[2], z[3]]);
+    for k in 0..steps {
+        let s_next = if k + 1 == steps { s_end } else { s * ratio };
+        let h = s - s_next;
+        let k1 = f(inv_s4(s), &z, shot);
+        let w_mid = inv_s4(s - 0.5 * h);
+        let k2 = f(w_mid, &axpy8(&z, 0.5 * h, &k1), shot);
+        let k3 = f(w_mid, &axpy8(&z, 0.5 * h, &k2), shot);
+        let k4 = f(inv_s4(s_next), &axpy8(&z, h, &k3), shot);
+        for i in 0..8 {
+            z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        s = s_next;
+        node(1.0 - s, &[z[0], z[1], z[2], z[3]]);
+    }
+    [z[0], z[1], z[2], z[3]]
+}
+
 /// Dormand–Prince 5(4) with relative and absolute tolerance `tol` on every component, the
 /// reference integrator.
 pub fn integrate_adaptive(shot: &Shot, tol: f64) -> EndState {
@@ -417,6 +482,13 @@ mod tests {
         let mut last = f64::INFINITY;
         for steps in [16, 32, 64, 128] {
             let f = integrate_fixed(&shot(), steps, |_, _, _| {});
+            let mut nodes = 0;
+            let p = integrate_profile(&shot(), steps, |_, _| nodes += 1);
+            assert_eq!(
+                (p, nodes),
+                (f.y, steps + 1),
+                "the profile alone gives the same values"
+            );
             let e = (0..4).map(|i| (f.y[i] - r.y[i]).abs()).fold(0.0, f64::max);
             assert!(e < last / 8.0 || e < 1e-12, "steps {steps}: {e}");
             last = e;
