@@ -448,6 +448,10 @@ pub struct WhiskerSim {
     proj: ShapeProjections,
     /// The drift-ladder node the basis sits on (pinned or clamped), if it does.
     node: Option<usize>,
+    /// Whether the current step fills a sample: then the whole interpolant at its end is
+    /// computed once and shared (cached) by the forcing, the drift check and the sample;
+    /// otherwise they evaluate only the quantities they need. Same values either way.
+    sampled: bool,
     state: ModalState,
     scratch: ModalState,
     overlap: Vec<f64>,
@@ -511,6 +515,7 @@ impl WhiskerSim {
             propagator: Propagator::new(),
             proj: ShapeProjections::with_capacity(n),
             node: None,
+            sampled: false,
             state: ModalState::zeros(n),
             scratch: ModalState::zeros(n),
             overlap: vec![0.0; n * n],
@@ -1012,6 +1017,7 @@ impl WhiskerSim {
     /// Advances the whisker over `[t0, t1]` (one physics step) and writes the base signals at
     /// `t1` into `out`. No allocation.
     pub fn step(&mut self, scene: &Scene, tick: &Tick, out: &mut WhiskerSample) {
+        self.sampled = true;
         self.advance(scene, tick);
         self.sample(scene, tick.t1, out);
     }
@@ -1019,6 +1025,7 @@ impl WhiskerSim {
     /// [`Self::step`] without the sample, for the ticks between two published ones: returns
     /// the step's events and flags, as the sample would carry them.
     pub fn step_quiet(&mut self, scene: &Scene, tick: &Tick) -> (u32, u32) {
+        self.sampled = false;
         self.advance(scene, tick);
         if self.second && matches!(self.phase, Phase::Contact(_)) {
             self.flags |= flag::SECOND_CONTACT;
@@ -1135,12 +1142,19 @@ impl WhiskerSim {
             // Only the two accelerations are needed here (not the whole interpolant).
             let [m1_d, m1_a] = self.proj.m1;
             let clamped = self.basis.condition == TipCondition::Clamped;
-            let ar = if clamped {
-                hermite_one(&st.a, &st.b, t, Q_A).2
+            let (dd_m0, dd_a) = if self.sampled {
+                let ip = self.interp(st, t);
+                (ip.dd[Q_M0], ip.dd[Q_A])
             } else {
-                0.0
+                let dd_a = if clamped {
+                    hermite_one(&st.a, &st.b, t, Q_A).2
+                } else {
+                    0.0
+                };
+                (hermite_one(&st.a, &st.b, t, Q_M0).2, dd_a)
             };
-            ddd = (hermite_one(&st.a, &st.b, t, Q_M0).2 - ar * m1_a) / m1_d;
+            let ar = if clamped { dd_a } else { 0.0 };
+            ddd = (dd_m0 - ar * m1_a) / m1_d;
             add = ar;
         }
         let n = self.basis.len();
@@ -2263,7 +2277,12 @@ impl WhiskerSim {
         if cond == TipCondition::Free {
             return;
         }
-        let eps = 1.0 - hermite_one(&st.a, &st.b, t, Q_SIGMA).0;
+        let eps = 1.0
+            - if self.sampled {
+                self.interp(st, t).v[Q_SIGMA]
+            } else {
+                hermite_one(&st.a, &st.b, t, Q_SIGMA).0
+            };
         if (eps - self.basis.eps).abs() <= self.params.drift_tolerance {
             return;
         }
