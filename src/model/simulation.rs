@@ -1234,6 +1234,7 @@ impl WhiskerSim {
         };
         self.released = None;
         self.second = false;
+        self.node = None;
         self.set_free_basis();
         for i in 0..self.state.q.len() {
             self.state.q[i] = 0.0;
@@ -1956,8 +1957,10 @@ impl WhiskerSim {
             let tb = (grid + st.interval.max(1) as f64) * dt;
             let h = tb - ta;
             // Predictor: the cubic through the previous knot and a where the path is smooth
-            // there, else the tangent at a.
-            let (predicted, predicted_rate) = match &st.prev {
+            // there, else the tangent at a. Not across more than twice the previous interval
+            // (extrapolation amplifies the knots' own errors as (h/h_p)³).
+            let prev = st.prev.filter(|p| ta - p.t >= 0.5 * h);
+            let (predicted, predicted_rate) = match &prev {
                 Some(p) => extrapolate_cubic(p, &PastKnot::of(&st.a), tb),
                 None => {
                     let mut v = st.a.q;
@@ -1997,7 +2000,7 @@ impl WhiskerSim {
             }
             // q⁗ of the path (relative to the moment scale; ε absolute), estimated from the
             // predictor's miss.
-            let q4 = match &st.prev {
+            let q4 = match &prev {
                 // The cubic predictor misses the value by q⁗·H²h²/24 and the rate by
                 // q⁗·H·h·(H + h)/12 (H = h + h_p); the rate's miss grows first where the path
                 // stops being polynomial (approaching a fold).
@@ -2294,7 +2297,18 @@ impl WhiskerSim {
             TipCondition::Pinned => &self.bank.pinned_ladder,
             _ => &self.bank.clamped_ladder,
         };
-        let target = ladder.nearest(eps);
+        let mut target = ladder.nearest(eps);
+        // Hysteresis: a neighbouring node must be closer than the current one by half the
+        // tolerance, or a contact resting near a midpoint between nodes would switch back and
+        // forth (each switch a truncated projection).
+        if let Some(k) = self.node {
+            if target != k
+                && (eps - ladder.eps(target)).abs() + 0.5 * self.params.drift_tolerance
+                    >= (eps - ladder.eps(k)).abs()
+            {
+                target = k;
+            }
+        }
         match self.node {
             _ if ladder.modes() != self.basis.len() => {
                 self.change_basis(cond, eps, &QsJump::default());
@@ -2334,11 +2348,17 @@ impl WhiskerSim {
             // At a fold the quasi-static rates diverge; the whisker leaves it with the velocity
             // it had on the branch a fixed lead before it (not at the last knot, which would
             // make the release depend on where the knots fell).
+            // Only within the current stretch of the track (after a, whose contact and friction
+            // law hold there), and on the branch it followed.
             let tl = t - FOLD_LEAD_STEPS * self.params.dt;
-            let warm = unknowns_of(&hermite(&st.a, &k, tl).v);
-            let lead = self
-                .solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tl, warm)
-                .ok();
+            let lead = if tl > st.a.t {
+                let warm = unknowns_of(&hermite(&st.a, &k, tl).v);
+                self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tl, warm)
+                    .ok()
+                    .filter(|l| l.sol.jac_det.signum() == st.det_sign)
+            } else {
+                None
+            };
             ud_old = self.knot_qs(lead.as_ref().unwrap_or(&st.a)).1;
         }
         // Candidate follow-ups, tried in order; None = free.

@@ -694,6 +694,10 @@ pub fn solve_within(
         // Damping: σ_c moves by at most 0.02 per iteration (solutions are continued from
         // nearby ones; larger steps jump branches) and stays on the whisker.
         let mut lambda = 1.0;
+        // Where σ_c already sits in the slack past the tip and the step pushes it further, the
+        // load still takes its step and σ_c stops at the slack's end (scaling the whole step
+        // by a room ≤ 0 would turn it backwards).
+        let mut sigma_cap = f64::INFINITY;
         if n == 4 {
             lambda = (0.02 / dx[3].abs()).min(1.0);
             let target = x.sigma + lambda * dx[3];
@@ -703,14 +707,18 @@ pub fn solve_within(
                 } else {
                     x.sigma
                 };
-                lambda = lambda.min(0.5 * room / dx[3].abs());
+                if room > 0.0 {
+                    lambda = lambda.min(0.5 * room / dx[3].abs());
+                } else {
+                    sigma_cap = clamp.sigma_tip + TIP_SLACK;
+                }
             }
         }
         x.m0 += lambda * dx[0];
         x.force[0] += lambda * dx[1];
         x.force[1] += lambda * dx[2];
         if n == 4 {
-            x.sigma += lambda * dx[3];
+            x.sigma = (x.sigma + lambda * dx[3]).min(sigma_cap);
         }
         if it > 8 && norm > 10.0 * last_norm {
             break;
