@@ -1216,7 +1216,9 @@ impl WhiskerSim {
         ];
         let dv_perp = (-s * dv[0] + c * dv[1]) / self.l;
         let dr = b1.rate - b0.rate;
-        if dr != 0.0 || dv_perp != 0.0 {
+        // In contact the track restarts at t even without a jump across the whisker: a change
+        // along it (or of the drive's acceleration) changes the quasi-static rates too.
+        if dr != 0.0 || dv_perp != 0.0 || matches!(self.phase, Phase::Contact(_)) {
             self.apply_base_jump(new, t, dr, dv_perp);
         }
     }
