@@ -9,27 +9,22 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_whisker-emu"))
 }
 
-fn stop_with(signal: &str) {
-    let dir = std::env::temp_dir().join(format!("whisker-emu-run-{signal}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let csv = dir.join("frames.csv");
-    let mut child = bin()
-        .arg("run")
-        .arg("--set")
-        .arg("outlets.csv.enabled=true")
-        .arg("--set")
-        .arg(format!("outlets.csv.path={:?}", csv.display().to_string()))
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until frames are being written, then let it run a little longer.
+/// Waits until `child` has written `min_bytes` to `file`, sends it `signal`, and returns its exit
+/// code and standard error.
+fn signal_once_written(
+    mut child: std::process::Child,
+    file: &std::path::Path,
+    min_bytes: u64,
+    signal: &str,
+) -> (Option<i32>, String) {
     let start = Instant::now();
-    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 200_000 {
+    while std::fs::metadata(file).map_or(0, |m| m.len()) < min_bytes {
         assert!(
             start.elapsed() < Duration::from_secs(60),
-            "no frames written"
+            "nothing written to {}",
+            file.display()
         );
-        assert!(child.try_wait().unwrap().is_none(), "run exited early");
+        assert!(child.try_wait().unwrap().is_none(), "exited early");
         std::thread::sleep(Duration::from_millis(20));
     }
     let status = Command::new("kill")
@@ -46,7 +41,25 @@ fn stop_with(signal: &str) {
         .unwrap()
         .read_to_string(&mut err)
         .unwrap();
-    assert_eq!(status.code(), Some(0), "{err}");
+    (status.code(), err)
+}
+
+fn stop_with(signal: &str) {
+    let dir = std::env::temp_dir().join(format!("whisker-emu-run-{signal}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let csv = dir.join("frames.csv");
+    let child = bin()
+        .arg("run")
+        .arg("--set")
+        .arg("outlets.csv.enabled=true")
+        .arg("--set")
+        .arg(format!("outlets.csv.path={:?}", csv.display().to_string()))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once frames are being written (and a little longer).
+    let (code, err) = signal_once_written(child, &csv, 200_000, signal);
+    assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("stopped:"), "{err}");
     assert!(err.contains("csv:") && err.contains("0 dropped"), "{err}");
     // The CSV is complete: the header, then 27 whole rows per frame, ending in a newline.
@@ -105,7 +118,7 @@ fn sigterm_during_simulate_finishes_the_csv() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("long.csv");
-    let mut child = bin()
+    let child = bin()
         .args([
             "simulate",
             "config/default.toml",
@@ -117,26 +130,8 @@ fn sigterm_during_simulate_finishes_the_csv() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 100_000 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no rows written");
-        assert!(child.try_wait().unwrap().is_none(), "simulate exited early");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let status = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let status = child.wait().unwrap();
-    let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    assert_eq!(status.code(), Some(0), "{err}");
+    let (code, err) = signal_once_written(child, &csv, 100_000, "TERM");
+    assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("stopped at t ="), "{err}");
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.ends_with('\n'));

@@ -77,31 +77,58 @@ impl PastKnot {
     }
 }
 
+/// The cubic Hermite basis on the unit interval at `u` and its first two derivatives in u:
+/// weights of `(p0, h·m0, p1, h·m1)` for the value, the rate (×h) and the second derivative (×h²).
+struct HermiteWeights {
+    v: [f64; 4],
+    d: [f64; 4],
+    dd: [f64; 4],
+}
+
+impl HermiteWeights {
+    fn at(u: f64) -> Self {
+        let (u2, u3) = (u * u, u * u * u);
+        Self {
+            v: [
+                2.0 * u3 - 3.0 * u2 + 1.0,
+                u3 - 2.0 * u2 + u,
+                -2.0 * u3 + 3.0 * u2,
+                u3 - u2,
+            ],
+            d: [
+                6.0 * u2 - 6.0 * u,
+                3.0 * u2 - 4.0 * u + 1.0,
+                -6.0 * u2 + 6.0 * u,
+                3.0 * u2 - 2.0 * u,
+            ],
+            dd: [
+                12.0 * u - 6.0,
+                6.0 * u - 4.0,
+                -12.0 * u + 6.0,
+                6.0 * u - 2.0,
+            ],
+        }
+    }
+}
+
+/// `w · (p0, m0, p1, m1)`.
+#[inline(always)]
+fn dot4(w: &[f64; 4], x: [f64; 4]) -> f64 {
+    w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3]
+}
+
 /// Values and rates at `t` of the cubic Hermite polynomial through `p` and `a`, extrapolated
 /// beyond `a.t`: the predictor of the next knot. At `a.t + h`, with H = a.t + h − p.t, the value
 /// misses by q⁗·H²h²/24 — 16·(H/h)² times the largest interpolation error on `[a.t, a.t + h]`,
 /// q⁗·h⁴/384 — and the rate by q⁗·H·h·(H + h)/12.
 pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64; NQ]) {
     let h = a.t - p.t;
-    let u = (t - p.t) / h;
-    let (u2, u3) = (u * u, u * u * u);
-    let (h00, h10, h01, h11) = (
-        2.0 * u3 - 3.0 * u2 + 1.0,
-        u3 - 2.0 * u2 + u,
-        -2.0 * u3 + 3.0 * u2,
-        u3 - u2,
-    );
-    let (d00, d10, d01, d11) = (
-        6.0 * u2 - 6.0 * u,
-        3.0 * u2 - 4.0 * u + 1.0,
-        -6.0 * u2 + 6.0 * u,
-        3.0 * u2 - 2.0 * u,
-    );
+    let w = HermiteWeights::at((t - p.t) / h);
     let (mut v, mut d) = ([0.0; NQ], [0.0; NQ]);
     for i in 0..NQ {
-        let (p0, m0, p1, m1) = (p.q[i], p.qd[i] * h, a.q[i], a.qd[i] * h);
-        v[i] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
-        d[i] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h;
+        let x = [p.q[i], p.qd[i] * h, a.q[i], a.qd[i] * h];
+        v[i] = dot4(&w.v, x);
+        d[i] = dot4(&w.d, x) / h;
     }
     (v, d)
 }
@@ -114,24 +141,9 @@ pub fn hermite_one(a: &Knot, b: &Knot, t: f64, i: usize) -> (f64, f64, f64) {
     if h <= 0.0 {
         return (b.q[i], b.qd[i], 0.0);
     }
-    let u = ((t - a.t) / h).clamp(0.0, 1.0);
-    let (u2, u3) = (u * u, u * u * u);
-    let (p0, m0, p1, m1) = (a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h);
-    let v = (2.0 * u3 - 3.0 * u2 + 1.0) * p0
-        + (u3 - 2.0 * u2 + u) * m0
-        + (-2.0 * u3 + 3.0 * u2) * p1
-        + (u3 - u2) * m1;
-    let d = ((6.0 * u2 - 6.0 * u) * p0
-        + (3.0 * u2 - 4.0 * u + 1.0) * m0
-        + (-6.0 * u2 + 6.0 * u) * p1
-        + (3.0 * u2 - 2.0 * u) * m1)
-        / h;
-    let dd = ((12.0 * u - 6.0) * p0
-        + (6.0 * u - 4.0) * m0
-        + (-12.0 * u + 6.0) * p1
-        + (6.0 * u - 2.0) * m1)
-        / (h * h);
-    (v, d, dd)
+    let w = HermiteWeights::at(((t - a.t) / h).clamp(0.0, 1.0));
+    let x = [a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h];
+    (dot4(&w.v, x), dot4(&w.d, x) / h, dot4(&w.dd, x) / (h * h))
 }
 
 /// Interpolates between `a` and `b` at `t` (clamped into [a.t, b.t]).
@@ -143,31 +155,12 @@ pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
         out.d = b.qd;
         return out;
     }
-    let u = ((t - a.t) / h).clamp(0.0, 1.0);
-    let (u2, u3) = (u * u, u * u * u);
-    let (h00, h10, h01, h11) = (
-        2.0 * u3 - 3.0 * u2 + 1.0,
-        u3 - 2.0 * u2 + u,
-        -2.0 * u3 + 3.0 * u2,
-        u3 - u2,
-    );
-    let (d00, d10, d01, d11) = (
-        6.0 * u2 - 6.0 * u,
-        3.0 * u2 - 4.0 * u + 1.0,
-        -6.0 * u2 + 6.0 * u,
-        3.0 * u2 - 2.0 * u,
-    );
-    let (e00, e10, e01, e11) = (
-        12.0 * u - 6.0,
-        6.0 * u - 4.0,
-        -12.0 * u + 6.0,
-        6.0 * u - 2.0,
-    );
+    let w = HermiteWeights::at(((t - a.t) / h).clamp(0.0, 1.0));
     for i in 0..NQ {
-        let (p0, m0, p1, m1) = (a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h);
-        out.v[i] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
-        out.d[i] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h;
-        out.dd[i] = (e00 * p0 + e10 * m0 + e01 * p1 + e11 * m1) / (h * h);
+        let x = [a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h];
+        out.v[i] = dot4(&w.v, x);
+        out.d[i] = dot4(&w.d, x) / h;
+        out.dd[i] = dot4(&w.dd, x) / (h * h);
     }
     out
 }

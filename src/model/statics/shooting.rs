@@ -57,25 +57,23 @@ pub struct Shot {
 /// Full state with sensitivities and the rest angle: 4 + 12 + 1.
 type Full = [f64; 17];
 
+/// `(x, y, ψ, m)'` from the tangent's cosine and sine, the rest curvature `c_int`, 1/s⁴ and the
+/// moment `m`: the equations every integrator here shares.
 #[inline(always)]
-fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
-    let s = 1.0 - sigma;
-    let inv_s4 = 1.0 / (s * s * s * s);
-    let (sp, cp) = crate::model::trig::sin_cos(z[2]);
-    let (fx, fy) = (shot.force[0], shot.force[1]);
-    let c_int = if shot.curvature == 0.0 {
-        0.0
-    } else {
-        let cphi = crate::model::trig::cos(z[16]);
-        2.0 * shot.curvature * cphi * cphi * cphi
-    };
-    let mut d = [0.0; 17];
-    d[0] = cp;
-    d[1] = sp;
-    d[2] = c_int + z[3] * inv_s4;
-    d[3] = fx * sp - fy * cp;
-    // Sensitivities: rows 4..16 are S[component][param] at 4 + 3·component + param.
-    let dm_dpsi = fx * cp + fy * sp;
+fn profile_equations(cp: f64, sp: f64, c_int: f64, inv_s4: f64, m: f64, shot: &Shot) -> [f64; 4] {
+    [
+        cp,
+        sp,
+        c_int + m * inv_s4,
+        shot.force[0] * sp - shot.force[1] * cp,
+    ]
+}
+
+/// The variational equations `S' = (∂f/∂y)S + ∂f/∂p` into `d[4..16]` (rows 4..16 are
+/// S[component][param] at 4 + 3·component + param of `z`).
+#[inline(always)]
+fn sensitivity_equations(cp: f64, sp: f64, inv_s4: f64, z: &[f64], shot: &Shot, d: &mut [f64]) {
+    let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
     for p in 0..3 {
         let spsi = z[4 + 3 * 2 + p];
         let sm = z[4 + 3 * 3 + p];
@@ -86,6 +84,22 @@ fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
     }
     d[4 + 9 + 1] += sp; // ∂m'/∂F_x
     d[4 + 9 + 2] -= cp; // ∂m'/∂F_y
+}
+
+#[inline(always)]
+fn rhs(sigma: f64, z: &Full, shot: &Shot) -> Full {
+    let s = 1.0 - sigma;
+    let inv_s4 = 1.0 / (s * s * s * s);
+    let (sp, cp) = crate::model::trig::sin_cos(z[2]);
+    let c_int = if shot.curvature == 0.0 {
+        0.0
+    } else {
+        let cphi = crate::model::trig::cos(z[16]);
+        2.0 * shot.curvature * cphi * cphi * cphi
+    };
+    let mut d = [0.0; 17];
+    d[..4].copy_from_slice(&profile_equations(cp, sp, c_int, inv_s4, z[3], shot));
+    sensitivity_equations(cp, sp, inv_s4, z, shot, &mut d);
     d[16] = c_int;
     d
 }
@@ -145,26 +159,12 @@ const SIN_PHI: usize = 20;
 #[inline(always)]
 fn rhs_fast(inv_s4: f64, z: &Fast, shot: &Shot) -> Fast {
     let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
-    let (fx, fy) = (shot.force[0], shot.force[1]);
     let cphi = z[COS_PHI];
     let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-    let psi_rate = c_int + z[3] * inv_s4;
     let mut d = [0.0; 21];
-    d[0] = cp;
-    d[1] = sp;
-    d[2] = psi_rate;
-    d[3] = fx * sp - fy * cp;
-    let dm_dpsi = fx * cp + fy * sp;
-    for p in 0..3 {
-        let spsi = z[4 + 3 * 2 + p];
-        let sm = z[4 + 3 * 3 + p];
-        d[4 + p] = -sp * spsi;
-        d[4 + 3 + p] = cp * spsi;
-        d[4 + 6 + p] = sm * inv_s4;
-        d[4 + 9 + p] = dm_dpsi * spsi;
-    }
-    d[4 + 9 + 1] += sp; // ∂m'/∂F_x
-    d[4 + 9 + 2] -= cp; // ∂m'/∂F_y
+    d[..4].copy_from_slice(&profile_equations(cp, sp, c_int, inv_s4, z[3], shot));
+    let psi_rate = d[2];
+    sensitivity_equations(cp, sp, inv_s4, z, shot, &mut d);
     d[16] = c_int;
     d[COS_PSI] = -sp * psi_rate;
     d[SIN_PSI] = cp * psi_rate;
@@ -270,12 +270,12 @@ pub fn integrate_profile(
     fn f(inv_s4: f64, z: &[f64; 8], shot: &Shot) -> [f64; 8] {
         let (cp, sp, cphi) = (z[4], z[5], z[6]);
         let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-        let psi_rate = c_int + z[3] * inv_s4;
+        let [dx, dy, psi_rate, dm] = profile_equations(cp, sp, c_int, inv_s4, z[3], shot);
         [
-            cp,
-            sp,
+            dx,
+            dy,
             psi_rate,
-            shot.force[0] * sp - shot.force[1] * cp,
+            dm,
             -sp * psi_rate,
             cp * psi_rate,
             -z[7] * c_int,
