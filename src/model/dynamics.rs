@@ -67,20 +67,27 @@ impl ModalState {
     }
 }
 
-/// One step's coefficients for every mode of a basis.
+/// One step's coefficients for every mode of a basis, stored by coefficient (all modes' `a`,
+/// then all `c`, …: the layout in which a step is a few wide multiply-adds across modes).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Propagator {
-    coeffs: Vec<StepCoeffs>,
+    /// Rows a, c, b, d, g0, h0, g1, h1 of [`StepCoeffs`], `n` values each.
+    rows: Vec<f64>,
+    n: usize,
     dt: f64,
     /// Steps since tiny amplitudes were last flushed to zero.
     since_flush: u32,
 }
 
+/// Rows of [`Propagator`]: a, c, b, d, g0, h0, g1, h1.
+const ROWS: usize = 8;
+
 impl Propagator {
     /// An empty propagator with room for [`MAX_MODES`] modes.
     pub fn new() -> Self {
         Self {
-            coeffs: Vec::with_capacity(MAX_MODES),
+            rows: Vec::with_capacity(ROWS * MAX_MODES),
+            n: 0,
             dt: 0.0,
             since_flush: 0,
         }
@@ -89,13 +96,19 @@ impl Propagator {
     /// Coefficients for `basis` with time scale `k_s` (ω_i = κ_i/k), damping `zeta` and step
     /// `dt` [s]. No allocation.
     pub fn prepare(&mut self, basis: &ModeBasis, k_s: f64, zeta: f64, dt: f64) {
-        self.coeffs.clear();
-        self.coeffs.extend(
-            basis
-                .kappa
-                .iter()
-                .map(|&k| StepCoeffs::new(k / k_s, zeta, dt)),
-        );
+        let n = basis.kappa.len();
+        self.n = n;
+        self.rows.clear();
+        self.rows.resize(ROWS * n, 0.0);
+        for (i, &k) in basis.kappa.iter().enumerate() {
+            let c = StepCoeffs::new(k / k_s, zeta, dt);
+            for (r, v) in [c.a, c.c, c.b, c.d, c.g0, c.h0, c.g1, c.h1]
+                .into_iter()
+                .enumerate()
+            {
+                self.rows[r * n + i] = v;
+            }
+        }
         self.dt = dt;
     }
 
@@ -105,14 +118,22 @@ impl Propagator {
     }
 
     /// Advances `state` one step with modal forcing `f0` at the step's start and `f1` at its
-    /// end (eq 42, reduced units per s²).
+    /// end (eq 42, reduced units per s²): for each mode exactly [`StepCoeffs::apply`].
     #[inline]
     pub fn step(&mut self, state: &mut ModalState, f0: &[f64], f1: &[f64]) {
-        let n = self.coeffs.len();
+        let n = self.n;
         let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
-        for i in 0..n {
-            (q[i], qd[i]) = self.coeffs[i].apply(q[i], qd[i], f0[i], f1[i]);
+        let (f0, f1) = (&f0[..n], &f1[..n]);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: the CPU supports AVX (checked just above).
+                unsafe { step_rows_avx(&self.rows, q, qd, f0, f1) };
+                self.count_step(state);
+                return;
+            }
         }
+        step_rows(&self.rows, q, qd, f0, f1);
         self.count_step(state);
     }
 
@@ -131,13 +152,41 @@ impl Propagator {
     /// Advances `state` one step without forcing.
     #[inline]
     pub fn step_free(&mut self, state: &mut ModalState) {
-        let n = self.coeffs.len();
+        let n = self.n;
         let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
+        let row = |r: usize| &self.rows[r * n..(r + 1) * n];
+        let (a, c, b, d) = (row(0), row(1), row(2), row(3));
         for i in 0..n {
-            (q[i], qd[i]) = self.coeffs[i].apply_free(q[i], qd[i]);
+            let (x, v) = (q[i], qd[i]);
+            q[i] = a[i] * x + b[i] * v;
+            qd[i] = c[i] * x + d[i] * v;
         }
         self.count_step(state);
     }
+}
+
+/// One forced step of every mode from the coefficient rows (all slices `n` long, `rows`
+/// 8n): the operations of [`StepCoeffs::apply`], in its order.
+#[inline(always)]
+fn step_rows(rows: &[f64], q: &mut [f64], qd: &mut [f64], f0: &[f64], f1: &[f64]) {
+    let n = q.len();
+    let row = |r: usize| &rows[r * n..(r + 1) * n];
+    let (a, c, b, d) = (row(0), row(1), row(2), row(3));
+    let (g0, h0, g1, h1) = (row(4), row(5), row(6), row(7));
+    let (qd, f0, f1) = (&mut qd[..n], &f0[..n], &f1[..n]);
+    for i in 0..n {
+        let (x, v) = (q[i], qd[i]);
+        q[i] = a[i] * x + b[i] * v + g0[i] * f0[i] + g1[i] * f1[i];
+        qd[i] = c[i] * x + d[i] * v + h0[i] * f0[i] + h1[i] * f1[i];
+    }
+}
+
+/// [`step_rows`] compiled for AVX (four modes per operation; separate multiplies and adds, no
+/// fused ones, so the same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn step_rows_avx(rows: &[f64], q: &mut [f64], qd: &mut [f64], f0: &[f64], f1: &[f64]) {
+    step_rows(rows, q, qd, f0, f1)
 }
 
 impl Default for Propagator {
@@ -156,4 +205,48 @@ pub fn dynamic_curvature(basis: &ModeBasis, state: &ModalState, cone_length_m: f
         kd += qd * b.m;
     }
     (-k / cone_length_m, -kd / cone_length_m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::modes::TipCondition;
+
+    /// The AVX build of a step gives the same bits as the generic one, and both are
+    /// [`StepCoeffs::apply`] mode by mode (any mode count, remainders included).
+    #[test]
+    fn every_build_of_a_step_is_apply_bit_for_bit() {
+        for n in [1usize, 3, 4, 5, 8, 13] {
+            let mut basis = ModeBasis::with_capacity(TipCondition::Free, n);
+            basis.kappa = (0..n).map(|i| 3.5 + 9.0 * (i * i) as f64).collect();
+            let mut p = Propagator::new();
+            p.prepare(&basis, 2e-3, 0.1, 5e-5);
+            let coeffs: Vec<StepCoeffs> = basis
+                .kappa
+                .iter()
+                .map(|&k| StepCoeffs::new(k / 2e-3, 0.1, 5e-5))
+                .collect();
+            let q0: Vec<f64> = (0..n).map(|i| 1e-3 * (i as f64 + 0.3).sin()).collect();
+            let v0: Vec<f64> = (0..n).map(|i| 0.7 * (i as f64 * 1.7).cos()).collect();
+            let f0: Vec<f64> = (0..n).map(|i| 40.0 * (i as f64 - 2.2)).collect();
+            let f1: Vec<f64> = (0..n).map(|i| -13.0 * (i as f64 + 0.9)).collect();
+            let (mut q, mut v) = (q0.clone(), v0.clone());
+            step_rows(&p.rows, &mut q, &mut v, &f0, &f1);
+            for i in 0..n {
+                let (qe, ve) = coeffs[i].apply(q0[i], v0[i], f0[i], f1[i]);
+                assert_eq!(
+                    (q[i].to_bits(), v[i].to_bits()),
+                    (qe.to_bits(), ve.to_bits())
+                );
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                let (mut qa, mut va) = (q0.clone(), v0.clone());
+                // SAFETY: AVX is available (checked just above).
+                unsafe { step_rows_avx(&p.rows, &mut qa, &mut va, &f0, &f1) };
+                assert_eq!(qa, q);
+                assert_eq!(va, v);
+            }
+        }
+    }
 }

@@ -1052,6 +1052,10 @@ impl WhiskerSim {
                     b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
             }
         }
+        if self.free_whole_step(scene, t0, t1) {
+            self.t_now = t1;
+            return;
+        }
         let mut t = t0;
         let mut guard = 0;
         while t < t1 && guard < 64 {
@@ -1072,6 +1076,41 @@ impl WhiskerSim {
                 self.maybe_drift(scene, t1);
             }
         }
+    }
+
+    /// The common step of a whisker in air, taken whole: free, no contact check due before
+    /// `t1`, no drive kink inside the step. Returns false (and does nothing) otherwise. The
+    /// same operations as the general path, without its breakpoint search.
+    #[inline]
+    fn free_whole_step(&mut self, scene: &Scene, t0: f64, t1: f64) -> bool {
+        let Phase::Free { next_check, .. } = self.phase else {
+            return false;
+        };
+        if next_check <= t1
+            || !self.f_valid
+            || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt
+        {
+            return false;
+        }
+        let mut kink = false;
+        scene.drive.kinks(t0, t1, |_, _| kink = true);
+        if kink {
+            return false;
+        }
+        std::mem::swap(&mut self.f0, &mut self.f1);
+        if scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0 && self.drive_end.0 == t1 {
+            // A base at rest: the forcing is the drive's angular acceleration alone (what
+            // `forcing` computes in this case, without the base state).
+            let theta_dd = self.drive_end.1.accel;
+            let n = self.basis.len();
+            for (o, ro) in self.f1[..n].iter_mut().zip(&self.proj.rotation[..n]) {
+                *o = -(theta_dd * ro);
+            }
+        } else {
+            self.forcing(scene, t1, false);
+        }
+        self.propagator.step(&mut self.state, &self.f0, &self.f1);
+        true
     }
 
     fn next_breakpoint(&mut self, scene: &Scene, t: f64, t1: f64) -> (f64, Action) {
@@ -1160,6 +1199,13 @@ impl WhiskerSim {
         let n = self.basis.len();
         let p = &self.proj;
         let out = if start { &mut self.f0 } else { &mut self.f1 };
+        if a_perp == 0.0 && ddd == 0.0 && add == 0.0 {
+            // In air with the base at rest (the common case): the turning frame only.
+            for (o, ro) in out[..n].iter_mut().zip(&p.rotation[..n]) {
+                *o = -(theta_dd * ro);
+            }
+            return;
+        }
         let rows = p.translation[..n]
             .iter()
             .zip(&p.rotation[..n])

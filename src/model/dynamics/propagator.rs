@@ -18,22 +18,25 @@
 
 /// Coefficients of one mode's step: `q' = a·q + b·q̇ + g0·f0 + g1·f1`,
 /// `q̇' = c·q + d·q̇ + h0·f0 + h1·f1`.
+///
+/// Laid out in (q', q̇') pairs so that one step of a mode is four two-lane multiply-adds.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct StepCoeffs {
     /// ∂q'/∂q.
     pub a: f64,
-    /// ∂q'/∂q̇.
-    pub b: f64,
     /// ∂q̇'/∂q.
     pub c: f64,
+    /// ∂q'/∂q̇.
+    pub b: f64,
     /// ∂q̇'/∂q̇.
     pub d: f64,
     /// ∂q'/∂f(0).
     pub g0: f64,
-    /// ∂q'/∂f(h).
-    pub g1: f64,
     /// ∂q̇'/∂f(0).
     pub h0: f64,
+    /// ∂q'/∂f(h).
+    pub g1: f64,
     /// ∂q̇'/∂f(h).
     pub h1: f64,
 }
