@@ -41,8 +41,8 @@ use crate::model::statics::{
 use crate::model::whisker::Whisker;
 use drift::{DriftLadder, ShapeProjections};
 use track::{
-    extrapolate_cubic, hermite, hermite_one, Interp, Knot, PastKnot, NQ, Q_A, Q_FX, Q_FY, Q_M0,
-    Q_N, Q_SIGMA, Q_X, Q_Y,
+    extrapolate_cubic, hermite, Interp, Knot, PastKnot, StepCubics, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N,
+    Q_SIGMA, Q_X, Q_Y,
 };
 
 /// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
@@ -474,6 +474,8 @@ pub struct WhiskerSim {
     static_base: std::cell::Cell<Option<StaticBase>>,
     /// The last interpolation of the track, keyed by (t, t_a, t_b).
     interp_cache: std::cell::Cell<Option<InterpCache>>,
+    /// The cubics of the current stretch, keyed by (t_a, t_b); cleared with `interp_cache`.
+    cubics: Option<StepCubics>,
     /// The equilibrium the whisker was released from (a landing starts from it).
     released: Option<(usize, Unknowns)>,
 }
@@ -537,6 +539,7 @@ impl WhiskerSim {
             drive_end: (f64::NAN, DriveState::default()),
             static_base: std::cell::Cell::new(None),
             interp_cache: std::cell::Cell::new(None),
+            cubics: None,
             released: None,
             bank,
             free,
@@ -672,6 +675,20 @@ impl WhiskerSim {
         let ip = hermite(&st.a, &st.b, t);
         self.interp_cache.set(Some((key, ip)));
         ip
+    }
+
+    /// The cubics of the current stretch of the track (computed once per stretch), or None
+    /// when free.
+    #[inline]
+    fn step_cubics(&mut self) -> Option<&StepCubics> {
+        let Phase::Contact(st) = &self.phase else {
+            return None;
+        };
+        let key = (st.a.t, st.b.t);
+        if self.cubics.as_ref().is_none_or(|c| c.key != key) {
+            self.cubics = Some(StepCubics::between(&st.a, &st.b));
+        }
+        self.cubics.as_ref()
     }
 
     fn clamp_at(&self, b: &BaseState) -> Clamp {
@@ -1052,10 +1069,19 @@ impl WhiskerSim {
                     b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
             }
         }
-        if self.free_whole_step(scene, t0, t1) {
-            self.t_now = t1;
-            return;
+        if !self.whole_step(scene, t0, t1) {
+            self.advance_by_breakpoints(scene, t0, t1);
         }
+        self.t_now = t1;
+        if let Phase::Contact(st) = &self.phase {
+            if st.pending.is_none() {
+                self.maybe_drift(scene, t1);
+            }
+        }
+    }
+
+    /// [`Self::advance`] through the step's breakpoints (kinks, contacts, knots).
+    fn advance_by_breakpoints(&mut self, scene: &Scene, t0: f64, t1: f64) {
         let mut t = t0;
         let mut guard = 0;
         while t < t1 && guard < 64 {
@@ -1070,26 +1096,19 @@ impl WhiskerSim {
                 Action::Knot => self.advance_track(scene),
             }
         }
-        self.t_now = t1;
-        if let Phase::Contact(st) = &self.phase {
-            if st.pending.is_none() {
-                self.maybe_drift(scene, t1);
-            }
-        }
     }
 
-    /// The common step of a whisker in air, taken whole: free, no contact check due before
-    /// `t1`, no drive kink inside the step. Returns false (and does nothing) otherwise. The
-    /// same operations as the general path, without its breakpoint search.
+    /// The common step, taken whole: no contact check due (free) or no knot (in contact)
+    /// before or at `t1`, no drive kink inside the step, a whole physics step. Returns false
+    /// (and does nothing) otherwise. The same operations as the general path, without its
+    /// breakpoint search.
     #[inline]
-    fn free_whole_step(&mut self, scene: &Scene, t0: f64, t1: f64) -> bool {
-        let Phase::Free { next_check, .. } = self.phase else {
-            return false;
+    fn whole_step(&mut self, scene: &Scene, t0: f64, t1: f64) -> bool {
+        let clear = match &self.phase {
+            Phase::Free { next_check, .. } => *next_check > t1,
+            Phase::Contact(st) => st.b.t > t1,
         };
-        if next_check <= t1
-            || !self.f_valid
-            || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt
-        {
+        if !clear || !self.f_valid || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt {
             return false;
         }
         let mut kink = false;
@@ -1098,17 +1117,7 @@ impl WhiskerSim {
             return false;
         }
         std::mem::swap(&mut self.f0, &mut self.f1);
-        if scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0 && self.drive_end.0 == t1 {
-            // A base at rest: the forcing is the drive's angular acceleration alone (what
-            // `forcing` computes in this case, without the base state).
-            let theta_dd = self.drive_end.1.accel;
-            let n = self.basis.len();
-            for (o, ro) in self.f1[..n].iter_mut().zip(&self.proj.rotation[..n]) {
-                *o = -(theta_dd * ro);
-            }
-        } else {
-            self.forcing(scene, t1, false);
-        }
+        self.forcing(scene, t1, false);
         self.propagator.step(&mut self.state, &self.f0, &self.f1);
         true
     }
@@ -1168,31 +1177,31 @@ impl WhiskerSim {
 
     /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
     fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
-        let b = self.base_state(scene, t);
-        let a_perp = if b.accel == [0.0, 0.0] {
-            0.0
+        let (a_perp, theta_dd) = if scene.base.linear == [0.0, 0.0]
+            && scene.base.angular == 0.0
+            && t == self.drive_end.0
+        {
+            // A base at rest, at the step's end: the drive's acceleration alone (what the
+            // base state would give), without composing the base state.
+            (0.0, self.drive_end.1.accel)
         } else {
-            let (s, c) = b.angle.sin_cos();
-            (-s * b.accel[0] + c * b.accel[1]) / self.l
-        };
-        let theta_dd = b.angular_accel;
-        let (mut ddd, mut add) = (0.0, 0.0);
-        if let Phase::Contact(st) = &self.phase {
-            // Only the two accelerations are needed here (not the whole interpolant).
-            let [m1_d, m1_a] = self.proj.m1;
-            let clamped = self.basis.condition == TipCondition::Clamped;
-            let (dd_m0, dd_a) = if self.sampled {
-                let ip = self.interp(st, t);
-                (ip.dd[Q_M0], ip.dd[Q_A])
+            let b = self.base_state(scene, t);
+            let a_perp = if b.accel == [0.0, 0.0] {
+                0.0
             } else {
-                let dd_a = if clamped {
-                    hermite_one(&st.a, &st.b, t, Q_A).2
-                } else {
-                    0.0
-                };
-                (hermite_one(&st.a, &st.b, t, Q_M0).2, dd_a)
+                let (s, c) = b.angle.sin_cos();
+                (-s * b.accel[0] + c * b.accel[1]) / self.l
             };
-            let ar = if clamped { dd_a } else { 0.0 };
+            (a_perp, b.angular_accel)
+        };
+        let (mut ddd, mut add) = (0.0, 0.0);
+        let clamped = self.basis.condition == TipCondition::Clamped;
+        let [m1_d, m1_a] = self.proj.m1;
+        if let Some(c) = self.step_cubics() {
+            // Only the two accelerations are needed here (not the whole interpolant); the
+            // same cubics whether or not the step is sampled.
+            let dd_m0 = c.m0.second(t);
+            let ar = if clamped { c.a.second(t) } else { 0.0 };
             ddd = (dd_m0 - ar * m1_a) / m1_d;
             add = ar;
         }
@@ -1206,13 +1215,18 @@ impl WhiskerSim {
             }
             return;
         }
-        let rows = p.translation[..n]
-            .iter()
-            .zip(&p.rotation[..n])
-            .zip(&p.disp[..n])
-            .zip(&p.slope[..n]);
-        for (o, (((tr, ro), di), sl)) in out[..n].iter_mut().zip(rows) {
-            *o = -(a_perp * tr + theta_dd * ro + ddd * di + add * sl);
+        let (ro, di, sl) = (&p.rotation[..n], &p.disp[..n], &p.slope[..n]);
+        let out = &mut out[..n];
+        if a_perp == 0.0 {
+            // A base at rest in contact: no translation term.
+            for i in 0..n {
+                out[i] = -(theta_dd * ro[i] + ddd * di[i] + add * sl[i]);
+            }
+            return;
+        }
+        let tr = &p.translation[..n];
+        for i in 0..n {
+            out[i] = -(a_perp * tr[i] + theta_dd * ro[i] + ddd * di[i] + add * sl[i]);
         }
     }
 
@@ -1274,6 +1288,7 @@ impl WhiskerSim {
     pub fn reset(&mut self, t: f64) {
         self.base_cache.set(None);
         self.interp_cache.set(None);
+        self.cubics = None;
         self.f_valid = false;
         self.phase = Phase::Free {
             next_check: t,
@@ -1296,6 +1311,7 @@ impl WhiskerSim {
     fn apply_base_jump(&mut self, scene: &Scene, t: f64, dr: f64, dv_perp: f64) {
         self.f_valid = false;
         self.interp_cache.set(None);
+        self.cubics = None;
         for i in 0..self.basis.len() {
             self.state.qd[i] -= dr * self.proj.rotation[i] + dv_perp * self.proj.translation[i];
         }
@@ -1998,6 +2014,7 @@ impl WhiskerSim {
         let grid = (ta / dt + 1e-9).floor();
         self.f_valid = false;
         self.interp_cache.set(None);
+        self.cubics = None;
         let tol = self.params.statics_tolerance;
         let max = self.params.statics_interval.max(1);
         st.interval = st.interval.clamp(1, max);
@@ -2110,6 +2127,7 @@ impl WhiskerSim {
     /// Finds the first event between the knots a and b, moves b there and marks it pending.
     fn check_events(&mut self, scene: &Scene) {
         self.interp_cache.set(None);
+        self.cubics = None;
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
@@ -2300,6 +2318,7 @@ impl WhiskerSim {
     fn advance_track(&mut self, scene: &Scene) {
         self.f_valid = false;
         self.interp_cache.set(None);
+        self.cubics = None;
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
@@ -2321,19 +2340,14 @@ impl WhiskerSim {
     /// sits on a node (a contact starts, and events happen, at any ε).
     #[inline(never)]
     fn maybe_drift(&mut self, scene: &Scene, t: f64) {
-        let Phase::Contact(st) = &self.phase else {
-            return;
-        };
         let cond = self.basis.condition;
         if cond == TipCondition::Free {
             return;
         }
-        let eps = 1.0
-            - if self.sampled {
-                self.interp(st, t).v[Q_SIGMA]
-            } else {
-                hermite_one(&st.a, &st.b, t, Q_SIGMA).0
-            };
+        let Some(c) = self.step_cubics() else {
+            return;
+        };
+        let eps = 1.0 - c.sigma.value(t);
         if (eps - self.basis.eps).abs() <= self.params.drift_tolerance {
             return;
         }
@@ -2386,6 +2400,7 @@ impl WhiskerSim {
     fn transition(&mut self, scene: &Scene, e: usize, k: Knot) {
         self.f_valid = false;
         self.interp_cache.set(None);
+        self.cubics = None;
         let Phase::Contact(st) = self.phase else {
             return;
         };

@@ -48,6 +48,17 @@ pub const FLUSH_BELOW: f64 = 1e-150;
 /// Below this ωh the Γ coefficients come from the Taylor series.
 const SERIES_BELOW: f64 = 0.5;
 
+/// 1/k for k = 0..64 (entry 0 unused): the series' divisions, once.
+const RECIPROCALS: [f64; 64] = {
+    let mut r = [0.0; 64];
+    let mut k = 1;
+    while k < 64 {
+        r[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    r
+};
+
 /// Steps between two flushes of tiny amplitudes.
 pub const FLUSH_EVERY: u32 = 256;
 
@@ -94,22 +105,25 @@ impl StepCoeffs {
             // With r = h − τ: g0 = ∫₀ʰ G(r)·r/h dr, g1 = ∫₀ʰ G(r)(1 − r/h) dr, and h0, h1 the
             // same with Ġ. Term n of G (c_n rⁿ) contributes c_n hⁿ⁺¹/(n+2), c_n hⁿ⁺¹/((n+1)(n+2)),
             // n c_n hⁿ/(n+1) and c_n hⁿ/(n+1).
-            let w2 = omega * omega;
+            let (two_sigma_h, w2h2) = (2.0 * sigma * h, omega * omega * h * h);
             // d_n = c_n·hⁿ; start at n = 1 with d₀ = 0, d₁ = h.
             let (mut c_prev, mut c) = (0.0f64, h);
             let (mut g0, mut g1, mut h0, mut h1) = (0.0, 0.0, 0.0, 0.0);
-            let mut n = 1.0f64;
+            let mut k = 1usize;
             loop {
-                g0 += c * h / (n + 2.0);
-                g1 += c * h / ((n + 1.0) * (n + 2.0));
-                h0 += n * c / (n + 1.0);
-                h1 += c / (n + 1.0);
+                // Reciprocals from the table: no division in the loop.
+                let (n, r1, r2) = (k as f64, RECIPROCALS[k + 1], RECIPROCALS[k + 2]);
+                let ch = c * h;
+                g0 += ch * r2;
+                g1 += ch * r1 * r2;
+                h0 += n * c * r1;
+                h1 += c * r1;
                 // (n+1)n·d_{n+1} = −2σ n h·d_n − ω²h²·d_{n−1}
-                let next = -(2.0 * sigma * n * c * h + w2 * c_prev * h * h) / ((n + 1.0) * n);
+                let next = -(two_sigma_h * n * c + w2h2 * c_prev) * r1 * RECIPROCALS[k];
                 c_prev = c;
                 c = next;
-                n += 1.0;
-                if (c.abs() < 1e-18 * h1.abs() && c_prev.abs() < 1e-18 * h1.abs()) || n > 60.0 {
+                k += 1;
+                if (c.abs() < 1e-18 * h1.abs() && c_prev.abs() < 1e-18 * h1.abs()) || k > 60 {
                     break;
                 }
             }

@@ -133,17 +133,76 @@ pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64
     (v, d)
 }
 
-/// Value, rate and second derivative of quantity `i` alone of the interpolant between `a` and
-/// `b` at `t` (clamped into [a.t, b.t]): the same numbers as [`hermite`]'s, for the per-step
-/// uses that need one or two quantities.
-pub fn hermite_one(a: &Knot, b: &Knot, t: f64, i: usize) -> (f64, f64, f64) {
-    let h = b.t - a.t;
-    if h <= 0.0 {
-        return (b.q[i], b.qd[i], 0.0);
+/// One quantity of the interpolant between two knots as a polynomial in τ = t − t_a,
+/// `c₀ + c₁τ + c₂τ² + c₃τ³`: built once per stretch, for the per-step uses that need one or
+/// two quantities (no weights and no division per evaluation). Equal to [`hermite`]'s numbers
+/// up to rounding.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Cubic {
+    t_a: f64,
+    c: [f64; 4],
+}
+
+impl Cubic {
+    /// Quantity `i` between `a` and `b` (constant at b's value if they coincide).
+    pub fn between(a: &Knot, b: &Knot, i: usize) -> Self {
+        let h = b.t - a.t;
+        if h <= 0.0 {
+            return Self {
+                t_a: b.t,
+                c: [b.q[i], 0.0, 0.0, 0.0],
+            };
+        }
+        let (p0, p1, m0, m1) = (a.q[i], b.q[i], a.qd[i], b.qd[i]);
+        Self {
+            t_a: a.t,
+            c: [
+                p0,
+                m0,
+                (3.0 * (p1 - p0) - h * (2.0 * m0 + m1)) / (h * h),
+                (2.0 * (p0 - p1) + h * (m0 + m1)) / (h * h * h),
+            ],
+        }
     }
-    let w = HermiteWeights::at(((t - a.t) / h).clamp(0.0, 1.0));
-    let x = [a.q[i], a.qd[i] * h, b.q[i], b.qd[i] * h];
-    (dot4(&w.v, x), dot4(&w.d, x) / h, dot4(&w.dd, x) / (h * h))
+
+    /// The value at `t` [s].
+    #[inline]
+    pub fn value(&self, t: f64) -> f64 {
+        let x = t - self.t_a;
+        self.c[0] + x * (self.c[1] + x * (self.c[2] + x * self.c[3]))
+    }
+
+    /// The second time derivative at `t` [s].
+    #[inline]
+    pub fn second(&self, t: f64) -> f64 {
+        2.0 * self.c[2] + 6.0 * self.c[3] * (t - self.t_a)
+    }
+}
+
+/// The quantities a step reads from the track without a sample: m₀ and a (the forcing's
+/// accelerations) and σ_c (the drift check), between the knots at `key` = (t_a, t_b).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepCubics {
+    /// (t_a, t_b) [s] of the stretch.
+    pub key: (f64, f64),
+    /// m₀.
+    pub m0: Cubic,
+    /// The clamped slope datum a.
+    pub a: Cubic,
+    /// σ_c.
+    pub sigma: Cubic,
+}
+
+impl StepCubics {
+    /// The cubics between `a` and `b`.
+    pub fn between(a: &Knot, b: &Knot) -> Self {
+        Self {
+            key: (a.t, b.t),
+            m0: Cubic::between(a, b, Q_M0),
+            a: Cubic::between(a, b, Q_A),
+            sigma: Cubic::between(a, b, Q_SIGMA),
+        }
+    }
 }
 
 /// Interpolates between `a` and `b` at `t` (clamped into [a.t, b.t]).
@@ -251,7 +310,9 @@ mod tests {
         let (a, b) = (mk(ta, qa, qda), mk(tb, qb, qdb));
         for t in [0.1, 0.2, 0.33, 0.4] {
             let i = hermite(&a, &b, t);
-            assert_eq!(hermite_one(&a, &b, t, 0), (i.v[0], i.d[0], i.dd[0]));
+            let c = Cubic::between(&a, &b, 0);
+            assert!((c.value(t) - i.v[0]).abs() < 1e-15);
+            assert!((c.second(t) - i.dd[0]).abs() < 1e-13);
             assert!((i.v[0] - f(t)).abs() < 1e-14);
             assert!((i.d[0] - df(t)).abs() < 1e-13);
             assert!((i.dd[0] - (-2.0 + 3.0 * t)).abs() < 1e-12);
