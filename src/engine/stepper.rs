@@ -4,6 +4,7 @@
 //! boundaries. Whiskers are spread over the lanes of a [`Pool`]; each whisker's arithmetic is
 //! the same whatever the lane, so the frames are bit-identical for any number of threads.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use crate::engine::command::{Command, Refusal, Validator};
@@ -13,17 +14,46 @@ use crate::model::modes::ModeError;
 use crate::model::simulation::{ModeBank, Scene, Tick, WhiskerSample, WhiskerSim};
 use crate::scenario::Built;
 
-/// Raw access to the per-whisker arrays for the lanes (each lane touches only its own
-/// whiskers: indices `lane, lane + lanes, …`).
+/// Raw access to the per-whisker arrays for the lanes. Lanes claim whiskers one at a time
+/// from a shared counter over `order` (each index is claimed exactly once per batch), so that
+/// a whisker with a costly event does not hold up the whiskers queued behind it on its lane.
 struct Lanes {
     sims: *mut WhiskerSim,
     work: *mut WhiskerSample,
     events: *mut u32,
     flags: *mut u32,
+    order: *const usize,
+    next: *const AtomicUsize,
     n: usize,
+    /// Whiskers in contact (the first of `order`): claimed one at a time.
+    in_contact: usize,
+    lanes: usize,
 }
 
-// SAFETY: lanes access disjoint indices, and `Pool::run` returns only when all are done.
+impl Lanes {
+    /// Claims the next positions of `order`: one whisker in contact, or a share of the free
+    /// ones that shrinks as they run out (fewer claims on the shared counter, still balanced).
+    fn claim(&self, next: &AtomicUsize) -> std::ops::Range<usize> {
+        let mut cur = next.load(Ordering::Relaxed);
+        loop {
+            if cur >= self.n {
+                return 0..0;
+            }
+            let len = if cur < self.in_contact {
+                1
+            } else {
+                ((self.n - cur) / (2 * self.lanes)).max(1)
+            };
+            match next.compare_exchange_weak(cur, cur + len, Ordering::Relaxed, Ordering::Relaxed) {
+                Ok(_) => return cur..cur + len,
+                Err(now) => cur = now,
+            }
+        }
+    }
+}
+
+// SAFETY: lanes access disjoint indices (claimed through `next`), and `Pool::run` returns only
+// when all are done.
 unsafe impl Sync for Lanes {}
 
 // The lanes hand `&mut WhiskerSim` to other threads.
@@ -48,6 +78,11 @@ pub struct Stepper {
     frame: Vec<WhiskerSample>,
     events: Vec<u32>,
     flags: Vec<u32>,
+    /// The order in which the lanes claim whiskers: those in contact at the last batch first
+    /// (their steps cost most), then the free ones.
+    order: Vec<usize>,
+    /// The next position of `order` to claim.
+    next: AtomicUsize,
     /// Drives replaced by commands, kept so that they are freed off the physics thread.
     retired: Vec<crate::model::drive::Drive>,
     /// Drive limits for commands that take the drive over.
@@ -93,6 +128,8 @@ impl Stepper {
             frame: vec![WhiskerSample::default(); n],
             events: vec![0; n],
             flags: vec![0; n],
+            order: (0..n).collect(),
+            next: AtomicUsize::new(0),
             pool: Pool::new(lanes)?,
             retired: Vec::with_capacity(2),
             max_rate: built.command_max_rate,
@@ -126,19 +163,39 @@ impl Stepper {
             self.ticks.push(Tick::new(&self.scene, t0, t1));
         }
         let lanes = self.pool.lanes();
+        let mut in_contact = 0;
+        if lanes > 1 {
+            // Whiskers in contact first (a stable partition of the index order, in place).
+            let work = &self.work;
+            let free = |i: usize| work[i].phase == crate::model::simulation::PhaseKind::Free;
+            self.order.sort_by_key(|&i| (free(i), i));
+            in_contact = self.order.iter().take_while(|&&i| !free(i)).count();
+        }
+        self.next.store(0, Ordering::Relaxed);
         let arrays = Lanes {
             sims: self.sims.as_mut_ptr(),
             work: self.work.as_mut_ptr(),
             events: self.events.as_mut_ptr(),
             flags: self.flags.as_mut_ptr(),
+            order: self.order.as_ptr(),
+            next: &self.next,
             n: self.sims.len(),
+            in_contact,
+            lanes,
         };
         let (scene, mirror, ticks) = (&self.scene, self.mirror.as_ref(), &self.ticks[..]);
-        self.pool.run(&|lane| {
+        self.pool.run(&|_lane| {
             let a = &arrays;
-            let mut i = lane;
-            while i < a.n {
-                // SAFETY: index i belongs to this lane only (see `Lanes`).
+            // SAFETY: `next` and `order` outlive the run (see `Lanes`).
+            let next = unsafe { &*a.next };
+            let mut claimed = 0..0;
+            while let Some(k) = claimed.next().or_else(|| {
+                claimed = a.claim(next);
+                claimed.next()
+            }) {
+                // SAFETY: `order` is a permutation of 0..n, and position k is claimed by this
+                // lane only: index i is this lane's alone during the batch.
+                let i = unsafe { *a.order.add(k) };
                 let sim = unsafe { &mut *a.sims.add(i) };
                 let sc = match (sim.setup().mirrored, mirror) {
                     (true, Some(m)) => m,
@@ -165,7 +222,6 @@ impl Stepper {
                     *a.events.add(i) |= ev;
                     *a.flags.add(i) |= fl;
                 }
-                i += lanes;
             }
         });
         self.tick += n;

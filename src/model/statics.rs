@@ -161,7 +161,7 @@ pub enum StaticsError {
         clamp: Clamp,
         /// Initial guess.
         start: Unknowns,
-        /// Final residual norm.
+        /// Residual norm at the last iterate evaluated.
         residual: f64,
         /// Iterations made.
         iterations: usize,
@@ -589,7 +589,9 @@ pub fn solve_within(
         x.sigma = clamp.sigma_tip;
     }
     let mut last_norm = f64::INFINITY;
+    let mut taken = 0;
     for it in 0..max_iter {
+        taken = it + 1;
         if spec.at == WhiskerPoint::Interior
             && !(x.sigma > 0.0 && x.sigma <= clamp.sigma_tip + TIP_SLACK)
         {
@@ -723,16 +725,21 @@ pub fn solve_within(
         if it > 8 && norm > 10.0 * last_norm {
             break;
         }
+        // A continuation from a nearby solution converges quadratically from its first
+        // iterations; one whose residual no longer halves is past the end of its branch (a
+        // fold, the tip): give up now rather than after all its iterations.
+        if max_iter <= CONTINUATION_ITERATIONS && it >= 2 && norm > 0.5 * last_norm {
+            last_norm = norm;
+            break;
+        }
         last_norm = norm;
     }
-    let e = shoot(clamp, spec, &x, integ);
-    let lin = residuals(spec, clamp, &x, &e);
     Err(StaticsError::NoConvergence {
         contact: *spec,
         clamp: *clamp,
         start,
-        residual: (0..lin.dim).map(|i| lin.r[i].abs()).fold(0.0, f64::max),
-        iterations: max_iter,
+        residual: last_norm,
+        iterations: taken,
     })
 }
 
