@@ -532,7 +532,8 @@ impl Probe<'_> {
         }
     }
 
-    /// Distance between the whisker and the obstacle (negative: a penetration depth estimate).
+    /// Distance between the whisker and the obstacle: negative exactly when it penetrates
+    /// ([`Self::penetrates`]), then a penetration depth estimate.
     pub fn distance(&self) -> f64 {
         let o = self.obstacle;
         match &o.shape {
@@ -701,6 +702,44 @@ mod tests {
         assert_eq!((d, n, l), ([1.0, 0.0], [0.0, -1.0], 1.0));
         assert!((r.signed_distance([0.5, 0.25], 0.0) + 0.25).abs() < 1e-15);
         assert!((r.signed_distance([2.0, 0.5], 0.0) - 1.0).abs() < 1e-15);
+    }
+
+    /// The contact search reads penetration off the sign of `distance`: the two must agree for
+    /// every shape, clear, grazing and penetrating.
+    #[test]
+    fn distance_is_negative_exactly_when_penetrating() {
+        let rest = RestPolyline::new(30.0, 0.03, 96);
+        let obstacles = [
+            Obstacle::wall([0.0, 0.02], [0.0, -1.0], 0.3).unwrap(),
+            Obstacle::circle([0.004, 0.02], 0.001, 0.3).unwrap(),
+            Obstacle::rectangle([-0.002, 0.015], [0.006, 0.03], 0.3).unwrap(),
+            Obstacle::polygon(vec![[0.0, 0.025], [0.01, 0.02], [0.01, 0.03]], 0.3).unwrap(),
+        ];
+        let mut w = Vec::new();
+        let (mut seen_in, mut seen_out) = (0, 0);
+        for o in &obstacles {
+            for k in 0..400 {
+                let angle = 0.2 + 1.4 * k as f64 / 400.0;
+                rest.placed([0.0, 0.0], angle, &mut w);
+                let p = Probe {
+                    obstacle: o,
+                    world: &w,
+                    rest: &rest,
+                    t: 0.0,
+                };
+                let pen = p.penetrates();
+                assert_eq!(p.distance() < 0.0, pen, "{o:?} at {angle} rad");
+                if pen {
+                    seen_in += 1;
+                } else {
+                    seen_out += 1;
+                }
+            }
+        }
+        assert!(
+            seen_in > 100 && seen_out > 100,
+            "{seen_in} in, {seen_out} out"
+        );
     }
 
     #[test]

@@ -137,6 +137,35 @@ impl Propagator {
         self.count_step(state);
     }
 
+    /// [`Self::step`] with the forcing at the step's end computed here as `f1_i = −θ̈·r_i`
+    /// (a turning frame alone: `rotation` = r, the base rotation's projections; θ̈ [rad/s²])
+    /// and written to `f1` for the next step: the same numbers as computing `f1` first, without
+    /// storing it and reading it back.
+    #[inline]
+    pub fn step_turning(
+        &mut self,
+        state: &mut ModalState,
+        f0: &[f64],
+        f1: &mut [f64],
+        rotation: &[f64],
+        theta_dd: f64,
+    ) {
+        let n = self.n;
+        let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
+        let (f0, f1, ro) = (&f0[..n], &mut f1[..n], &rotation[..n]);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: the CPU supports AVX (checked just above).
+                unsafe { step_turning_avx(&self.rows, q, qd, f0, f1, ro, theta_dd) };
+                self.count_step(state);
+                return;
+            }
+        }
+        step_turning_rows(&self.rows, q, qd, f0, f1, ro, theta_dd);
+        self.count_step(state);
+    }
+
     /// Flushes tiny amplitudes every [`propagator::FLUSH_EVERY`] steps.
     #[inline]
     fn count_step(&mut self, state: &mut ModalState) {
@@ -169,12 +198,74 @@ impl Propagator {
 /// 8n): the operations of [`StepCoeffs::apply`], in its order.
 #[inline(always)]
 fn step_rows(rows: &[f64], q: &mut [f64], qd: &mut [f64], f0: &[f64], f1: &[f64]) {
+    // The default mode count with its sizes known at compile time (no bounds checks, the loop
+    // unrolled); any other count through the general loop. The same operations either way.
+    if let (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1)) = (
+        <&[f64; 64]>::try_from(rows),
+        <&mut [f64; 8]>::try_from(&mut *q),
+        <&mut [f64; 8]>::try_from(&mut *qd),
+        <&[f64; 8]>::try_from(f0),
+        <&[f64; 8]>::try_from(f1),
+    ) {
+        return step_rows_fixed(rows, q, qd, f0, f1);
+    }
     let n = q.len();
     let row = |r: usize| &rows[r * n..(r + 1) * n];
     let (a, c, b, d) = (row(0), row(1), row(2), row(3));
     let (g0, h0, g1, h1) = (row(4), row(5), row(6), row(7));
     let (qd, f0, f1) = (&mut qd[..n], &f0[..n], &f1[..n]);
     for i in 0..n {
+        let (x, v) = (q[i], qd[i]);
+        q[i] = a[i] * x + b[i] * v + g0[i] * f0[i] + g1[i] * f1[i];
+        qd[i] = c[i] * x + d[i] * v + h0[i] * f0[i] + h1[i] * f1[i];
+    }
+}
+
+/// The forcing of a turning frame into `f1`, then [`step_rows`].
+#[inline(always)]
+fn step_turning_rows(
+    rows: &[f64],
+    q: &mut [f64],
+    qd: &mut [f64],
+    f0: &[f64],
+    f1: &mut [f64],
+    ro: &[f64],
+    theta_dd: f64,
+) {
+    for (o, r) in f1.iter_mut().zip(ro) {
+        *o = -(theta_dd * r);
+    }
+    step_rows(rows, q, qd, f0, f1);
+}
+
+/// [`step_turning_rows`] compiled for AVX (as [`step_rows_avx`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn step_turning_avx(
+    rows: &[f64],
+    q: &mut [f64],
+    qd: &mut [f64],
+    f0: &[f64],
+    f1: &mut [f64],
+    ro: &[f64],
+    theta_dd: f64,
+) {
+    step_turning_rows(rows, q, qd, f0, f1, ro, theta_dd)
+}
+
+/// [`step_rows`] for exactly `N` modes (`R` = 8N).
+#[inline(always)]
+fn step_rows_fixed<const N: usize, const R: usize>(
+    rows: &[f64; R],
+    q: &mut [f64; N],
+    qd: &mut [f64; N],
+    f0: &[f64; N],
+    f1: &[f64; N],
+) {
+    let row = |r: usize| -> &[f64; N] { rows[r * N..(r + 1) * N].try_into().expect("8N rows") };
+    let (a, c, b, d) = (row(0), row(1), row(2), row(3));
+    let (g0, h0, g1, h1) = (row(4), row(5), row(6), row(7));
+    for i in 0..N {
         let (x, v) = (q[i], qd[i]);
         q[i] = a[i] * x + b[i] * v + g0[i] * f0[i] + g1[i] * f1[i];
         qd[i] = c[i] * x + d[i] * v + h0[i] * f0[i] + h1[i] * f1[i];
@@ -239,6 +330,19 @@ mod tests {
                     (qe.to_bits(), ve.to_bits())
                 );
             }
+            // The fused turning-frame step: the same as the forcing written first.
+            let ro: Vec<f64> = (0..n).map(|i| 0.3 / (i as f64 + 1.0)).collect();
+            let theta_dd = -412.5;
+            let f_turn: Vec<f64> = ro.iter().map(|r| -(theta_dd * r)).collect();
+            let (mut qe, mut ve) = (q0.clone(), v0.clone());
+            step_rows(&p.rows, &mut qe, &mut ve, &f0, &f_turn);
+            let mut state = ModalState {
+                q: q0.clone(),
+                qd: v0.clone(),
+            };
+            let mut f1_out = vec![0.0; n];
+            p.step_turning(&mut state, &f0, &mut f1_out, &ro, theta_dd);
+            assert_eq!((&state.q, &state.qd, &f1_out), (&qe, &ve, &f_turn));
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx") {
                 let (mut qa, mut va) = (q0.clone(), v0.clone());

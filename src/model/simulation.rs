@@ -77,15 +77,20 @@ pub struct Tick {
     /// End of the step [s].
     pub t1: f64,
     drive_end: DriveState,
+    /// No drive kink inside the step (the common case: every whisker can take it whole).
+    smooth: bool,
 }
 
 impl Tick {
     /// The step `[t0, t1]` of `scene`.
     pub fn new(scene: &Scene, t0: f64, t1: f64) -> Self {
+        let mut smooth = true;
+        scene.drive.kinks(t0, t1, |_, _| smooth = false);
         Self {
             t0,
             t1,
             drive_end: scene.drive.state(t1),
+            smooth,
         }
     }
 }
@@ -1069,7 +1074,7 @@ impl WhiskerSim {
                     b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
             }
         }
-        if !self.whole_step(scene, t0, t1) {
+        if !(tick.smooth && self.whole_step(scene, t0, t1)) {
             self.advance_by_breakpoints(scene, t0, t1);
         }
         self.t_now = t1;
@@ -1099,9 +1104,9 @@ impl WhiskerSim {
     }
 
     /// The common step, taken whole: no contact check due (free) or no knot (in contact)
-    /// before or at `t1`, no drive kink inside the step, a whole physics step. Returns false
-    /// (and does nothing) otherwise. The same operations as the general path, without its
-    /// breakpoint search.
+    /// before or at `t1`, a whole physics step (the caller checks that no drive kink lies
+    /// inside it). Returns false (and does nothing) otherwise. The same operations as the
+    /// general path, without its breakpoint search.
     #[inline]
     fn whole_step(&mut self, scene: &Scene, t0: f64, t1: f64) -> bool {
         let clear = match &self.phase {
@@ -1111,14 +1116,26 @@ impl WhiskerSim {
         if !clear || !self.f_valid || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt {
             return false;
         }
-        let mut kink = false;
-        scene.drive.kinks(t0, t1, |_, _| kink = true);
-        if kink {
-            return false;
-        }
         std::mem::swap(&mut self.f0, &mut self.f1);
-        self.forcing(scene, t1, false);
-        self.propagator.step(&mut self.state, &self.f0, &self.f1);
+        if matches!(self.phase, Phase::Free { .. })
+            && scene.base.linear == [0.0, 0.0]
+            && scene.base.angular == 0.0
+            && t1 == self.drive_end.0
+        {
+            // In air with the base at rest: the forcing is the turning frame's alone (what
+            // `forcing` computes then), fused into the step.
+            let theta_dd = self.drive_end.1.accel;
+            self.propagator.step_turning(
+                &mut self.state,
+                &self.f0,
+                &mut self.f1,
+                &self.proj.rotation,
+                theta_dd,
+            );
+        } else {
+            self.forcing(scene, t1, false);
+            self.propagator.step(&mut self.state, &self.f0, &self.f1);
+        }
         true
     }
 
@@ -1406,7 +1423,8 @@ impl WhiskerSim {
                         continue;
                     }
                 }
-                if probe.penetrates() {
+                // `distance` is negative exactly when the whisker penetrates (for every shape).
+                if d < 0.0 {
                     hit = Some(i);
                     break;
                 }
