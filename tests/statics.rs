@@ -430,3 +430,49 @@ fn rates_are_the_derivatives_of_the_solution_path() {
         );
     }
 }
+
+#[test]
+fn a_continued_solve_from_a_close_guess_is_the_converged_solution() {
+    // The run-time track accepts a Newton step without checking it when the step is below
+    // 1e-5 of the load (its quadratic remainder below the run-time integrator's own error, 1e-7):
+    // from a guess off by the predictor's typical miss, κ must match the converged solution far
+    // below that. The rates of such a knot come from the Jacobian at the guess and are off by
+    // about 16 times the step (measured: ≤ 8e-5 relative); a larger acceptance threshold (1e-4)
+    // makes it 5e-4 and κ's error 2e-7, which this test rejects.
+    use whisker_emu::model::statics::solve_runtime_continued;
+    let motion = Motion {
+        base_velocity: [0.0, 0.0],
+        angle_rate: 1.0,
+        surface_velocity: [0.0, 0.0],
+    };
+    let (mut worst_m0, mut worst_rate): (f64, f64) = (0.0, 0.0);
+    for (name, c, make, start) in large_cases() {
+        let s = make(1.0);
+        let reference = continue_to(&c, &make, start, Integrator::Adaptive(1e-13));
+        let once = solve_runtime(&c, &s, reference.x).unwrap();
+        let full = solve_runtime(&c, &s, once.x).unwrap();
+        let full_rates = full.rates(&c, &s, &motion);
+        for delta in [2e-6, 5e-6, 1e-5, 3e-5, 1e-4] {
+            let guess = Unknowns {
+                m0: full.x.m0 * (1.0 + delta),
+                force: [
+                    full.x.force[0] * (1.0 - delta),
+                    full.x.force[1] * (1.0 + delta),
+                ],
+                sigma: full.x.sigma + delta,
+            };
+            let sol = solve_runtime_continued(&c, &s, guess)
+                .unwrap_or_else(|e| panic!("{name}, δ {delta}: {e}"));
+            let r = sol.rates(&c, &s, &motion);
+            worst_m0 = worst_m0.max(rel(sol.x.m0, full.x.m0));
+            worst_rate = worst_rate.max(rel(r.m0, full_rates.m0));
+        }
+    }
+    println!(
+        "continued from a close guess: κ within {worst_m0:.2e}, dκ/dt within {worst_rate:.2e}"
+    );
+    assert!(
+        worst_m0 < 1e-8 && worst_rate < 2e-4,
+        "{worst_m0} {worst_rate}"
+    );
+}
