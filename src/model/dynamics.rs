@@ -117,6 +117,27 @@ impl Propagator {
         self.dt
     }
 
+    /// The coefficient rows (8 rows of [`Self::modes`] values), to keep and [`Self::load`]
+    /// later.
+    pub fn rows(&self) -> &[f64] {
+        &self.rows
+    }
+
+    /// Modes of the prepared basis.
+    pub fn modes(&self) -> usize {
+        self.n
+    }
+
+    /// Restores coefficients kept from [`Self::rows`] of a propagator prepared for `n` modes
+    /// with step `dt` [s]: the same propagator as preparing it again. No allocation.
+    pub fn load(&mut self, rows: &[f64], n: usize, dt: f64) {
+        debug_assert_eq!(rows.len(), ROWS * n);
+        self.n = n;
+        self.rows.clear();
+        self.rows.extend_from_slice(rows);
+        self.dt = dt;
+    }
+
     /// Advances `state` one step with modal forcing `f0` at the step's start and `f1` at its
     /// end (eq 42, reduced units per s²): for each mode exactly [`StepCoeffs::apply`].
     #[inline]
@@ -302,6 +323,18 @@ pub fn dynamic_curvature(basis: &ModeBasis, state: &ModalState, cone_length_m: f
 mod tests {
     use super::*;
     use crate::model::modes::TipCondition;
+
+    /// Coefficients kept and loaded back make the same propagator as preparing it again.
+    #[test]
+    fn loaded_rows_are_the_prepared_propagator() {
+        let mut basis = ModeBasis::with_capacity(TipCondition::Pinned, 8);
+        basis.kappa = (0..8).map(|i| 7.0 + 11.0 * (i * i) as f64).collect();
+        let mut p = Propagator::new();
+        p.prepare(&basis, 3e-3, 0.12, 5e-5);
+        let mut q = Propagator::new();
+        q.load(p.rows(), p.modes(), p.dt());
+        assert_eq!(p, q);
+    }
 
     /// The AVX build of a step gives the same bits as the generic one, and both are
     /// [`StepCoeffs::apply`] mode by mode (any mode count, remainders included).

@@ -39,7 +39,7 @@ use crate::model::statics::{
     WhiskerPoint,
 };
 use crate::model::whisker::Whisker;
-use drift::{DriftLadder, ShapeProjections};
+use drift::{DriftLadder, NodeRows, ShapeProjections};
 use track::{
     extrapolate_cubic, hermite, Interp, Knot, PastKnot, StepCubics, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N,
     Q_SIGMA, Q_X, Q_Y,
@@ -453,6 +453,8 @@ pub struct WhiskerSim {
     proj: ShapeProjections,
     /// The drift-ladder node the basis sits on (pinned or clamped), if it does.
     node: Option<usize>,
+    /// This whisker's step coefficients at the pinned and the clamped ladder's nodes.
+    node_rows: [NodeRows; 2],
     /// Whether the current step fills a sample: then the whole interpolant at its end is
     /// computed once and shared (cached) by the forcing, the drift check and the sample;
     /// otherwise they evaluate only the quantities they need. Same values either way.
@@ -522,6 +524,8 @@ impl WhiskerSim {
             propagator: Propagator::new(),
             proj: ShapeProjections::with_capacity(n),
             node: None,
+            node_rows: [&bank.pinned_ladder, &bank.clamped_ladder]
+                .map(|l| NodeRows::new(l.nodes(), 8 * l.modes())),
             sampled: false,
             state: ModalState::zeros(n),
             scratch: ModalState::zeros(n),
@@ -2398,9 +2402,18 @@ impl WhiskerSim {
                 ladder.climb(k, target, &mut self.state, &mut self.scratch);
                 copy_basis(ladder.basis(target), &mut self.basis);
                 self.proj.copy_from(ladder.projections(target));
-                let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
-                self.propagator
-                    .prepare(&self.basis, k_s, zeta, self.params.dt);
+                let cache = &mut self.node_rows[usize::from(cond == TipCondition::Clamped)];
+                let n = self.basis.len();
+                match cache.get(target) {
+                    Some(rows) => self.propagator.load(rows, n, self.params.dt),
+                    None => {
+                        let (k_s, zeta) =
+                            (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
+                        self.propagator
+                            .prepare(&self.basis, k_s, zeta, self.params.dt);
+                        cache.keep(target, self.propagator.rows());
+                    }
+                }
                 self.f_valid = false;
                 self.node = Some(target);
             }

@@ -111,6 +111,42 @@ pub(crate) fn shape(eps: f64, at_eps: [(usize, f64); 2]) -> StaticShape {
     .expect("static shapes are determined for 0 < ε < 1")
 }
 
+/// One whisker's step coefficients at the nodes of a drift ladder, computed on a node's first
+/// visit and kept (they depend on the whisker's time scale, so they cannot live in the shared
+/// ladder). Sized at start — untouched memory costs nothing — so that filling allocates
+/// nothing.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct NodeRows {
+    /// Rows of node k at `k·stride..(k + 1)·stride`.
+    rows: Vec<f64>,
+    filled: Vec<bool>,
+    stride: usize,
+}
+
+impl NodeRows {
+    /// Room for `nodes` nodes of `stride` values each.
+    pub fn new(nodes: usize, stride: usize) -> Self {
+        Self {
+            rows: vec![0.0; nodes * stride],
+            filled: vec![false; nodes],
+            stride,
+        }
+    }
+
+    /// The rows kept for node `k`, if any.
+    pub fn get(&self, k: usize) -> Option<&[f64]> {
+        (self.filled.get(k) == Some(&true)).then(|| &self.rows[k * self.stride..][..self.stride])
+    }
+
+    /// Keeps `rows` for node `k` (ignored if they do not fit).
+    pub fn keep(&mut self, k: usize, rows: &[f64]) {
+        if k < self.filled.len() && rows.len() == self.stride {
+            self.rows[k * self.stride..][..self.stride].copy_from_slice(rows);
+            self.filled[k] = true;
+        }
+    }
+}
+
 /// The nodes of one mode table with their bases, projections and neighbour overlaps.
 #[derive(Debug, Clone)]
 pub struct DriftLadder {
@@ -159,6 +195,11 @@ impl DriftLadder {
     /// Modes per node.
     pub fn modes(&self) -> usize {
         self.n
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.bases.len()
     }
 
     /// Tip condition.
