@@ -72,6 +72,14 @@ fn prepared(
     (sim, k, params)
 }
 
+/// How a bench steps: as the engine does, or with a sample and the drive's state at every step
+/// (a single whisker published at the physics rate: the worst case per step).
+#[derive(Clone, Copy, PartialEq)]
+enum Stepping {
+    Engine,
+    EverySample,
+}
+
 fn bench_phase(
     c: &mut Criterion,
     name: &str,
@@ -79,6 +87,7 @@ fn bench_phase(
     rest_deg: f64,
     phase: PhaseKind,
     stretch: u64,
+    stepping: Stepping,
 ) {
     let (sim0, k0, params) = prepared(&scene, rest_deg, phase, 200);
     c.bench_function(name, |b| {
@@ -95,7 +104,16 @@ fn bench_phase(
                 let mut sim = sim0.clone();
                 let n = stretch.min(iters - done);
                 let start = Instant::now();
+                if stepping == Stepping::EverySample {
+                    for k in k0..k0 + n {
+                        let t0 = k as f64 * params.dt;
+                        sim.step(&scene, &Tick::new(&scene, t0, t0 + params.dt), &mut s);
+                    }
+                }
                 for (j, tick) in ticks[..n as usize].iter().enumerate() {
+                    if stepping == Stepping::EverySample {
+                        break;
+                    }
                     if (j + 1) % PUBLISH_EVERY == 0 || j + 1 == n as usize {
                         sim.step(&scene, tick, &mut s);
                     } else {
@@ -125,7 +143,24 @@ fn phases(c: &mut Criterion) {
         },
         base: at_rest,
     };
-    bench_phase(c, "whisker_step/free", air, 60.0, PhaseKind::Free, 4000);
+    bench_phase(
+        c,
+        "whisker_step/free",
+        air.clone(),
+        60.0,
+        PhaseKind::Free,
+        4000,
+        Stepping::Engine,
+    );
+    bench_phase(
+        c,
+        "whisker_step/free_sample_every_step",
+        air,
+        60.0,
+        PhaseKind::Free,
+        4000,
+        Stepping::EverySample,
+    );
     // Rolling: turning at 100°/s against a pole.
     let pole = Scene {
         obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
@@ -141,6 +176,7 @@ fn phases(c: &mut Criterion) {
         75.0,
         PhaseKind::Rolling,
         2000,
+        Stepping::Engine,
     );
     // Sliding: turning at 100°/s with the tip region along a wall.
     let wall = Scene {
@@ -157,6 +193,7 @@ fn phases(c: &mut Criterion) {
         48.0,
         PhaseKind::Sliding,
         2000,
+        Stepping::Engine,
     );
 }
 
