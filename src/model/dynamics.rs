@@ -253,6 +253,20 @@ fn step_turning_rows(
     ro: &[f64],
     theta_dd: f64,
 ) {
+    if let (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) = (
+        <&[f64; 64]>::try_from(rows),
+        <&mut [f64; 8]>::try_from(&mut *q),
+        <&mut [f64; 8]>::try_from(&mut *qd),
+        <&[f64; 8]>::try_from(f0),
+        <&mut [f64; 8]>::try_from(&mut *f1),
+        <&[f64; 8]>::try_from(ro),
+    ) {
+        // The default mode count, sizes known at compile time (as in `step_rows`).
+        for i in 0..8 {
+            f1[i] = -(theta_dd * ro[i]);
+        }
+        return step_rows_fixed(rows, q, qd, f0, f1);
+    }
     for (o, r) in f1.iter_mut().zip(ro) {
         *o = -(theta_dd * r);
     }

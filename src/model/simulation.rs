@@ -1068,15 +1068,7 @@ impl WhiskerSim {
         self.base_cache.set(None);
         self.drive_end = (t1, tick.drive_end);
         if !self.started {
-            // The drive and the base's twist start at t = 0 from rest: a velocity jump.
-            self.started = true;
-            let b = self.base_state(scene, t0);
-            let (s, c) = b.angle.sin_cos();
-            let v_perp = (-s * b.velocity[0] + c * b.velocity[1]) / self.l;
-            for i in 0..self.basis.len() {
-                self.state.qd[i] -=
-                    b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
-            }
+            self.start(scene, t0);
         }
         if !(tick.smooth && self.whole_step(scene, t0, t1)) {
             self.advance_by_breakpoints(scene, t0, t1);
@@ -1089,7 +1081,22 @@ impl WhiskerSim {
         }
     }
 
+    /// The first step: the drive and the base's twist start at t = 0 from rest, a velocity
+    /// jump of the base frame.
+    #[cold]
+    #[inline(never)]
+    fn start(&mut self, scene: &Scene, t0: f64) {
+        self.started = true;
+        let b = self.base_state(scene, t0);
+        let (s, c) = b.angle.sin_cos();
+        let v_perp = (-s * b.velocity[0] + c * b.velocity[1]) / self.l;
+        for i in 0..self.basis.len() {
+            self.state.qd[i] -= b.rate * self.proj.rotation[i] + v_perp * self.proj.translation[i];
+        }
+    }
+
     /// [`Self::advance`] through the step's breakpoints (kinks, contacts, knots).
+    #[inline(never)]
     fn advance_by_breakpoints(&mut self, scene: &Scene, t0: f64, t1: f64) {
         let mut t = t0;
         let mut guard = 0;
