@@ -164,3 +164,69 @@ fn the_embedded_default_shows_contact_sliding_and_detachment_within_a_second() {
     assert!(sliding, "no whisker slid");
     assert!(peak > 1.0 && peak < 200.0, "peak |κ_qs| {peak} /m");
 }
+
+/// A drive whose rate jumps exactly at the end of a physics step gives the base frame its
+/// impulse there, as it does a nanosecond later (inside the next step): the two responses agree.
+#[test]
+fn a_drive_kink_on_the_step_grid_is_not_lost() {
+    use std::sync::Arc;
+    use whisker_emu::model::drive::{BaseMotion, Drive, Trajectory};
+    use whisker_emu::model::simulation::{
+        ModeBank, Scene, SimParams, Tick, WhiskerSample, WhiskerSetup, WhiskerSim,
+    };
+    use whisker_emu::model::whisker::{Whisker, WhiskerParams};
+    let whisker = Whisker::new(WhiskerParams {
+        length_m: 28.5e-3,
+        base_radius_m: 36.5e-6,
+        tip_radius_m: 1.8e-6,
+        youngs_modulus_pa: 3e9,
+        density_kg_m3: 1140.0,
+        damping_ratio: 0.1,
+    })
+    .unwrap();
+    let params = SimParams {
+        modes: 8,
+        ..Default::default()
+    };
+    let bank = Arc::new(ModeBank::new(&[whisker.s_tip()], 8).unwrap());
+    let dt = params.dt;
+    // At rest, then turning at 200°/s from the kink on.
+    let kappa = |kink: f64| -> Vec<f64> {
+        let rate = 200f64.to_radians();
+        let drive = Drive::Trajectory(
+            Trajectory::new(vec![0.0, kink, 0.05], vec![0.0, 0.0, rate * (0.05 - kink)]).unwrap(),
+        );
+        let scene = Scene {
+            obstacles: vec![],
+            drive,
+            base: BaseMotion::at_rest([0.0, 0.0], 0.0),
+        };
+        let setup = WhiskerSetup {
+            name: "C1".into(),
+            whisker,
+            base_offset_m: [0.0, 0.0],
+            rest_angle_rad: 1.0,
+            curvature_per_m: 0.0,
+            plane_height_m: 0.0,
+            mirrored: false,
+        };
+        let mut sim = WhiskerSim::new(setup, params, bank.clone());
+        let mut s = WhiskerSample::default();
+        (0..600u64)
+            .map(|k| {
+                let (t0, t1) = (k as f64 * dt, (k + 1) as f64 * dt);
+                sim.step(&scene, &Tick::new(&scene, t0, t1), &mut s);
+                s.kappa_per_m
+            })
+            .collect()
+    };
+    let on_grid = 200.0 * dt;
+    let (a, b) = (kappa(on_grid), kappa(on_grid + 1e-9));
+    let peak = b.iter().fold(0.0f64, |m, k| m.max(k.abs()));
+    assert!(peak > 0.0, "the kink excites the whisker");
+    let worst = a
+        .iter()
+        .zip(&b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(worst < 1e-3 * peak, "κ differs by {worst} of a peak {peak}");
+}

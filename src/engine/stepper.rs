@@ -168,7 +168,8 @@ impl Stepper {
             // Whiskers in contact first (a stable partition of the index order, in place).
             let work = &self.work;
             let free = |i: usize| work[i].phase == crate::model::simulation::PhaseKind::Free;
-            self.order.sort_by_key(|&i| (free(i), i));
+            // Keys are unique, so the unstable sort gives the stable order, without scratch.
+            self.order.sort_unstable_by_key(|&i| (free(i), i));
             in_contact = self.order.iter().take_while(|&&i| !free(i)).count();
         }
         self.next.store(0, Ordering::Relaxed);

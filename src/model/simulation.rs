@@ -1154,7 +1154,8 @@ impl WhiskerSim {
         // Drive rate jumps.
         let mut best = (t1, Action::None);
         scene.drive.kinks(t, t1, |tk, dr| {
-            if tk > t && tk < best.0 {
+            // A kink exactly at t1 belongs to this step (the next one looks after t1 only).
+            if tk > t && (tk < best.0 || (tk == best.0 && matches!(best.1, Action::None))) {
                 best = (tk, Action::Kink(dr));
             }
         });

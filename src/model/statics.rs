@@ -589,6 +589,10 @@ pub fn solve_within(
         x.sigma = clamp.sigma_tip;
     }
     let mut last_norm = f64::INFINITY;
+    // The residual scaled as the convergence test scales it (geometric rows absolutely, load
+    // rows relative to the load), at the previous iterate, and whether the step from there was
+    // a full Newton step.
+    let (mut last_scaled, mut last_full) = (f64::INFINITY, false);
     let mut taken = 0;
     for it in 0..max_iter {
         taken = it + 1;
@@ -723,16 +727,23 @@ pub fn solve_within(
             x.sigma = (x.sigma + lambda * dx[3]).min(sigma_cap);
         }
         if it > 8 && norm > 10.0 * last_norm {
+            last_norm = norm;
             break;
         }
         // A continuation from a nearby solution converges quadratically from its first
-        // iterations; one whose residual no longer halves is past the end of its branch (a
-        // fold, the tip): give up now rather than after all its iterations.
-        if max_iter <= CONTINUATION_ITERATIONS && it >= 2 && norm > 0.5 * last_norm {
+        // iterations; one whose residual no longer halves after a full Newton step is past the
+        // end of its branch (a fold, the tip): give up now rather than after all its
+        // iterations. (After a damped step — σ_c limited per iteration or held off the tip —
+        // slow progress is expected, and the test waits.)
+        let scaled = geo.max(loadr / load.max(f64::MIN_POSITIVE));
+        if max_iter <= CONTINUATION_ITERATIONS && it >= 2 && last_full && scaled > 0.5 * last_scaled
+        {
             last_norm = norm;
             break;
         }
         last_norm = norm;
+        last_scaled = scaled;
+        last_full = lambda == 1.0 && sigma_cap.is_infinite();
     }
     Err(StaticsError::NoConvergence {
         contact: *spec,

@@ -136,10 +136,12 @@ pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64
 /// One quantity of the interpolant between two knots as a polynomial in τ = t − t_a,
 /// `c₀ + c₁τ + c₂τ² + c₃τ³`: built once per stretch, for the per-step uses that need one or
 /// two quantities (no weights and no division per evaluation). Equal to [`hermite`]'s numbers
-/// up to rounding.
+/// up to rounding inside [t_a, t_b]; unlike it, it does not clamp t (callers stay inside).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Cubic {
     t_a: f64,
+    /// t_b [s] (for the range check of debug builds).
+    t_b: f64,
     c: [f64; 4],
 }
 
@@ -150,12 +152,14 @@ impl Cubic {
         if h <= 0.0 {
             return Self {
                 t_a: b.t,
+                t_b: b.t,
                 c: [b.q[i], 0.0, 0.0, 0.0],
             };
         }
         let (p0, p1, m0, m1) = (a.q[i], b.q[i], a.qd[i], b.qd[i]);
         Self {
             t_a: a.t,
+            t_b: b.t,
             c: [
                 p0,
                 m0,
@@ -165,9 +169,16 @@ impl Cubic {
         }
     }
 
+    /// Whether `t` lies in the stretch (up to rounding), where the cubic is the interpolant.
+    fn covers(&self, t: f64) -> bool {
+        let slack = 1e-9 * t.abs().max(1.0) * 1e-3;
+        t >= self.t_a - slack && t <= self.t_b + slack
+    }
+
     /// The value at `t` [s].
     #[inline]
     pub fn value(&self, t: f64) -> f64 {
+        debug_assert!(self.covers(t), "{t} outside [{}, {}]", self.t_a, self.t_b);
         let x = t - self.t_a;
         self.c[0] + x * (self.c[1] + x * (self.c[2] + x * self.c[3]))
     }
@@ -175,6 +186,7 @@ impl Cubic {
     /// The second time derivative at `t` [s].
     #[inline]
     pub fn second(&self, t: f64) -> f64 {
+        debug_assert!(self.covers(t), "{t} outside [{}, {}]", self.t_a, self.t_b);
         2.0 * self.c[2] + 6.0 * self.c[3] * (t - self.t_a)
     }
 }
