@@ -77,6 +77,20 @@ pub struct Propagator {
     dt: f64,
     /// Steps since tiny amplitudes were last flushed to zero.
     since_flush: u32,
+    /// The CPU runs AVX (detected once, when the propagator is made).
+    avx: bool,
+}
+
+/// Whether this CPU runs the AVX builds of the step kernels.
+fn cpu_has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Rows of [`Propagator`]: a, c, b, d, g0, h0, g1, h1.
@@ -90,6 +104,7 @@ impl Propagator {
             n: 0,
             dt: 0.0,
             since_flush: 0,
+            avx: cpu_has_avx(),
         }
     }
 
@@ -147,8 +162,8 @@ impl Propagator {
         let (f0, f1) = (&f0[..n], &f1[..n]);
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx") {
-                // SAFETY: the CPU supports AVX (checked just above).
+            if self.avx {
+                // SAFETY: the CPU supports AVX (detected when the propagator was made).
                 unsafe { step_rows_avx(&self.rows, q, qd, f0, f1) };
                 self.count_step(state);
                 return;
@@ -176,8 +191,8 @@ impl Propagator {
         let (f0, f1, ro) = (&f0[..n], &mut f1[..n], &rotation[..n]);
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx") {
-                // SAFETY: the CPU supports AVX (checked just above).
+            if self.avx {
+                // SAFETY: the CPU supports AVX (detected when the propagator was made).
                 unsafe { step_turning_avx(&self.rows, q, qd, f0, f1, ro, theta_dd) };
                 self.count_step(state);
                 return;
