@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use whisker_emu::config::Scenario;
 use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::scenario::{build, Origin};
@@ -42,6 +42,9 @@ const WALL: &str =
 fn throughput(c: &mut Criterion) {
     let lanes = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut g = c.benchmark_group("array_54_whiskers_20khz");
+    // Every sample the same length, from the same start: each covers the same whisk cycles
+    // (with criterion's default linear sampling the short samples see only the first cycle).
+    g.sampling_mode(SamplingMode::Flat);
     // Whisker-steps per iteration.
     g.throughput(Throughput::Elements(54 * 20));
     for (name, obstacles) in [("air", ""), ("wall", WALL)] {
