@@ -174,16 +174,8 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
     use whisker_emu::model::simulation::{
         ModeBank, Scene, SimParams, Tick, WhiskerSample, WhiskerSetup, WhiskerSim,
     };
-    use whisker_emu::model::whisker::{Whisker, WhiskerParams};
-    let whisker = Whisker::new(WhiskerParams {
-        length_m: 28.5e-3,
-        base_radius_m: 36.5e-6,
-        tip_radius_m: 1.8e-6,
-        youngs_modulus_pa: 3e9,
-        density_kg_m3: 1140.0,
-        damping_ratio: 0.1,
-    })
-    .unwrap();
+    use whisker_emu::model::whisker::Whisker;
+    let whisker = Whisker::paper_reference();
     let params = SimParams {
         modes: 8,
         ..Default::default()
