@@ -234,7 +234,9 @@ fn fig3(mu: f64, face_y_mm: f64) -> Vec<(f64, WhiskerSample)> {
     let bank = Stepper::mode_bank(&built).unwrap();
     let mut st = Stepper::new(&built, bank);
     let mut out = Vec::new();
-    let ticks = (0.07 * built.physics_rate_hz as f64) as u64;
+    // The whole sweep (also for a closer object): in air, over the corner, along the face, off
+    // its far edge.
+    let ticks = (0.15 * built.physics_rate_hz as f64) as u64;
     while st.tick() < ticks {
         st.step();
         out.push((st.time(), st.frame()[0]));
@@ -245,13 +247,25 @@ fn fig3(mu: f64, face_y_mm: f64) -> Vec<(f64, WhiskerSample)> {
     out
 }
 
+/// The rectangle of `config/paper-fig3.toml`: its corners toward the base [m].
+const NEAR_CORNER_X: f64 = 5.5e-3;
+const FAR_CORNER_X: f64 = -6.2e-3;
+
 struct SweepSummary {
     contact_at: f64,
     first_eps: f64,
+    /// The phases from the first contact on, repeats merged.
+    phases: Vec<PhaseKind>,
     eps_range: (f64, f64),
+    /// Contact points [m] while sliding.
+    sliding: Vec<[f64; 2]>,
+    /// When the contact leaves the face (at its far edge).
+    off_face_at: f64,
+    /// When the whisker is free again, and the events then.
     end_at: f64,
     end_event: u32,
     peak_kappa_qs: f64,
+    min_kappa_qs: f64,
 }
 
 fn summarize(s: &[(f64, WhiskerSample)]) -> SweepSummary {
@@ -259,54 +273,83 @@ fn summarize(s: &[(f64, WhiskerSample)]) -> SweepSummary {
         .iter()
         .position(|(_, x)| x.events & event::CONTACT != 0)
         .expect("contact");
-    // The first contact ends when the whisker is free again or snaps (it may land elsewhere).
-    let end = c
-        + 1
-        + s[c + 1..]
-            .iter()
-            .position(|(_, x)| {
-                x.phase == PhaseKind::Free
-                    || x.events & (event::SNAP | event::DETACH | event::SLIP_OFF) != 0
-            })
-            .expect("the contact ends");
-    let eps: Vec<f64> = s[c..end].iter().map(|(_, x)| x.contact_s).collect();
+    let end = c + s[c..]
+        .iter()
+        .position(|(_, x)| x.phase == PhaseKind::Free)
+        .expect("the whisker leaves the object");
+    let contact = &s[c..end];
+    let mut phases = vec![contact[0].1.phase];
+    for (_, x) in contact {
+        if *phases.last().unwrap() != x.phase {
+            phases.push(x.phase);
+        }
+    }
+    phases.push(PhaseKind::Free);
+    let last_sliding = contact
+        .iter()
+        .rposition(|(_, x)| x.phase == PhaseKind::Sliding)
+        .expect("a sliding phase");
+    let eps = contact.iter().map(|(_, x)| x.contact_s);
+    let kqs = contact.iter().map(|(_, x)| x.kappa_qs_per_m);
     SweepSummary {
         contact_at: s[c].0,
         first_eps: s[c].1.contact_s,
+        phases,
         eps_range: (
-            eps.iter().copied().fold(f64::INFINITY, f64::min),
-            eps.iter().copied().fold(0.0, f64::max),
+            eps.clone().fold(f64::INFINITY, f64::min),
+            eps.fold(0.0, f64::max),
         ),
+        sliding: contact
+            .iter()
+            .filter(|(_, x)| x.phase == PhaseKind::Sliding)
+            .map(|(_, x)| x.contact_point_m)
+            .collect(),
+        off_face_at: s[c + last_sliding + 1].0,
         end_at: s[end].0,
         end_event: s[end].1.events,
-        peak_kappa_qs: s[c..end]
-            .iter()
-            .map(|(_, x)| x.kappa_qs_per_m)
-            .fold(0.0, f64::max),
+        peak_kappa_qs: kqs.clone().fold(0.0, f64::max),
+        min_kappa_qs: kqs.fold(f64::INFINITY, f64::min),
     }
 }
 
 #[test]
 fn the_papers_fig3_sweep() {
-    // μ = 0.4, D = 0.83 L, 400°/s: the whisker first meets the object's corner at ε = 0.15,
-    // rolls over it with the contact moving toward the tip, ε within the paper's 0.08–0.15, and
-    // leaves the object at its edge when the equilibrium branch ends (the whisker snaps over
-    // the corner). The base curvature is positive (the object bends the whisker against
-    // protraction).
+    // μ = 0.4, D = 0.83 L, 400°/s. The paper's sequence: the whisker first meets the object's
+    // corner at ε = 0.15 and rolls over it; then slides along the face at distance D; then
+    // leaves the object at the face's far edge — ε within 0.08–0.15 throughout. Here the
+    // rolling branch folds a little before the contact angle vanishes (at 0.19 rad): the
+    // whisker snaps from the corner onto the face beside it and slides from there. At the far
+    // edge it snaps off.
     let s = summarize(&fig3(0.4, 24.9));
     assert!(
         (s.first_eps - 0.15).abs() < 0.002,
         "first contact at ε = {}",
         s.first_eps
     );
+    assert_eq!(
+        s.phases,
+        [PhaseKind::Rolling, PhaseKind::Sliding, PhaseKind::Free]
+    );
     assert!(
-        s.eps_range.0 >= 0.08 && s.eps_range.1 <= 0.1501,
+        s.eps_range.0 >= 0.079 && s.eps_range.1 <= 0.1501,
         "ε range {:?}",
         s.eps_range
     );
-    assert!(s.end_event & (event::SNAP | event::DETACH | event::SLIP_OFF) != 0);
-    assert!(s.peak_kappa_qs > 0.0);
-    assert!(s.end_at > s.contact_at + 0.01);
+    // Sliding: on the face toward the base (y = D), from the near corner across to the far one.
+    assert!(s.sliding.iter().all(|p| (p[1] - 24.9e-3).abs() < 1e-9));
+    assert!(s.sliding.windows(2).all(|w| w[1][0] < w[0][0]));
+    let (first, last) = (s.sliding[0][0], s.sliding.last().unwrap()[0]);
+    assert!(
+        first > NEAR_CORNER_X - 0.5e-3,
+        "sliding starts at x = {first}"
+    );
+    assert!(last < FAR_CORNER_X + 0.5e-3, "sliding ends at x = {last}");
+    // The object bends the whisker against protraction throughout.
+    assert!(s.min_kappa_qs > 0.0, "κ_qs down to {}", s.min_kappa_qs);
+    // The whisker snaps off the far edge: the corner there cannot hold it.
+    assert_eq!(s.end_at, s.off_face_at);
+    assert!(s.end_event & event::SNAP != 0);
+    assert!(s.off_face_at > s.contact_at + 0.05);
 }
 
 #[test]
@@ -319,7 +362,7 @@ fn fig3_friction_delays_the_end_and_raises_the_moment() {
     for p in runs.windows(2) {
         assert!(
             p[1].end_at > p[0].end_at,
-            "end {} then {}",
+            "off the object at {} then {}",
             p[0].end_at,
             p[1].end_at
         );

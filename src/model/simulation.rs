@@ -298,6 +298,11 @@ const START_LOOKAHEAD_STEPS: f64 = 2.0;
 /// How far before a fold [physics steps] the release velocity of a snap is read.
 const FOLD_LEAD_STEPS: f64 = 2.0;
 
+/// Largest change of the base moment, relative to the load (|m₀| + |F̃|), with which a contact
+/// that moves onto another surface element counts as carrying its equilibrium over (see
+/// `carry_over`); the event's location tolerance is far below it.
+const CARRY_OVER_TOL: f64 = 1e-3;
+
 /// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
 /// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
 pub const LARGE_DEFLECTION_RAD: f64 = 0.5;
@@ -1611,15 +1616,35 @@ impl WhiskerSim {
         if let Some(x0) = prior {
             let clamp = self.clamp_at(&b);
             let mut pick: Option<(f64, Feature, Knot)> = None;
-            for feature in features.into_iter().flatten() {
-                if !matches!(feature, Feature::TipFace(_) | Feature::TipCircle) {
-                    continue;
-                }
-                let template = self.contact_template(o, feature, t, &clamp, self.sigma_tip);
-                let warm = Unknowns {
-                    sigma: self.sigma_tip,
-                    ..x0
+            // The tip on a face or a pole; or the whisker tangent to a face at the contact it
+            // had, lying along it either way (Fig 3: off the corner it rolled on, onto the face
+            // beside it).
+            let tips = features
+                .into_iter()
+                .flatten()
+                .filter(|f| matches!(f, Feature::TipFace(_) | Feature::TipCircle))
+                .map(|f| (f, None));
+            let faces = match &o.shape {
+                Shape::Polygon { vertices } => vertices.len(),
+                Shape::Wall { .. } => 1,
+                Shape::Circle { .. } => 0,
+            };
+            let tangent = (0..faces).flat_map(|f| {
+                [
+                    (Feature::Face(f), Some(1.0)),
+                    (Feature::Face(f), Some(-1.0)),
+                ]
+            });
+            for (feature, orient) in tips.chain(tangent) {
+                let sigma = match orient {
+                    None => self.sigma_tip,
+                    Some(_) => x0.sigma.min(self.sigma_tip - 1e-9),
                 };
+                let mut template = self.contact_template(o, feature, t, &clamp, sigma);
+                if let Some(orient) = orient {
+                    template.orient = orient;
+                }
+                let warm = Unknowns { sigma, ..x0 };
                 // Straight from the released equilibrium, with friction sliding either way (the
                 // frictionless branch through this state may be a different one).
                 for dir in [1.0, -1.0] {
@@ -1852,7 +1877,11 @@ impl WhiskerSim {
         if o.intersects_polyline(probe_pts, k.t) {
             return true;
         }
-        if beyond > 1e-9 {
+        // Tangent to a face of this (convex) obstacle, the straight part beyond the contact
+        // runs along the face's line: it cannot enter the obstacle.
+        let along_face = k.spec.at == WhiskerPoint::Interior
+            && matches!(k.spec.surface, statics::Surface::Line { .. });
+        if beyond > 1e-9 && !along_face {
             let c = self.deflected[n - 1];
             let from = [
                 c[0] + 1e-3 * beyond * end[2].cos(),
@@ -2016,6 +2045,82 @@ impl WhiskerSim {
             return Ok(k0);
         }
         Ok(kf)
+    }
+
+    /// Whether the contact `k` on a corner, just carried over from face `f` ending there, turns
+    /// the whisker's straight part beyond the corner into that face (read a fixed look-ahead
+    /// later, as a new contact reads its slip direction).
+    fn tip_turns_into(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: &Knot,
+        f: usize,
+    ) -> bool {
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let Ok(k1) = self.solve_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x) else {
+            return true;
+        };
+        let (_, _, n, _) = scene.obstacles[obstacle].face(f, ahead);
+        let psi = k1.sol.end.y[2];
+        psi.cos() * n[0] + psi.sin() * n[1] < 0.0
+    }
+
+    /// A loaded contact that moves onto another surface element of its obstacle (off a face's
+    /// end onto its corner, off a corner onto a face, the tip coming to lie along a face): at
+    /// the event the equilibrium it had is, to the event's location tolerance, one of the new
+    /// element's, with the force leaned the same way. The new contact goes on from it, sliding
+    /// the way its own motion goes, or sticking where it is if neither way is consistent.
+    /// `None` if no solution of the new contact continues the old one's base moment (the
+    /// caller then solves the contact afresh, as a jump).
+    #[allow(clippy::too_many_arguments)]
+    fn carry_over(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        spec: &ContactSpec,
+        t: f64,
+        from: &Knot,
+        warm: Unknowns,
+    ) -> Option<Knot> {
+        let x = &from.sol.x;
+        let scale = x.m0.abs() + x.force[0].hypot(x.force[1]);
+        let near = |k: &Knot| (k.sol.x.m0 - x.m0).abs() <= CARRY_OVER_TOL * scale;
+        if spec.mu == 0.0 {
+            let s = ContactSpec {
+                friction: Friction::Slide { dir: 1.0 },
+                ..*spec
+            };
+            return self
+                .solve_knot(scene, obstacle, feature, &s, t, warm)
+                .ok()
+                .filter(near);
+        }
+        let mut inconsistent = None;
+        for dir in [1.0, -1.0] {
+            let s = ContactSpec {
+                friction: Friction::Slide { dir },
+                ..*spec
+            };
+            if let Ok(k) = self.solve_knot(scene, obstacle, feature, &s, t, warm) {
+                if near(&k) {
+                    if k.rates.slip * dir >= 0.0 {
+                        return Some(k);
+                    }
+                    inconsistent = Some(k);
+                }
+            }
+        }
+        let k = inconsistent?;
+        let s = ContactSpec {
+            friction: stick_anchor(&k),
+            ..*spec
+        };
+        self.solve_knot(scene, obstacle, feature, &s, t, k.sol.x)
+            .ok()
+            .filter(near)
     }
 
     /// Adds the projection of a quasi-static jump on the current basis to the modal state.
@@ -2597,7 +2702,28 @@ impl WhiskerSim {
                 },
                 ..k.sol.x
             };
-            if let Ok(nk) = self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm) {
+            let carried = self.carry_over(scene, st.obstacle, feature, &spec, t, &k, warm);
+            let solved = carried.map_or_else(
+                || self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm),
+                Ok,
+            );
+            // Off a face's end onto its corner, the corner holds the whisker only if the
+            // whisker's straight tip part turns away from the face it left; else it snaps off
+            // the edge (the paper's detachment at the far edge).
+            let left_face = match (e, st.feature) {
+                (EV_FACE_START | EV_FACE_END, Feature::Face(f)) => Some(f),
+                _ => None,
+            };
+            let solved = solved.and_then(|nk| match left_face {
+                Some(f) if self.tip_turns_into(scene, st.obstacle, feature, &nk, f) => {
+                    Err(StaticsError::Singular {
+                        contact: nk.spec,
+                        at: nk.sol.x,
+                    })
+                }
+                _ => Ok(nk),
+            });
+            if let Ok(nk) = solved {
                 if nk.spec.mu == 0.0 && spec.mu > 0.0 {
                     self.flags |= flag::FRICTION_JAM;
                 }
