@@ -222,3 +222,43 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     assert!(worst < 1e-3 * peak, "κ differs by {worst} of a peak {peak}");
 }
+
+/// In the default scene's first protraction the tips of R_D1 and R_C1 meet the wall at an angle
+/// where, sliding, the friction-leaned force turns along the whisker: the sliding branch's
+/// Jacobian is singular there without the equilibrium ending. The tips stick and hold on; they
+/// used to be released there and, finding nowhere to land, let through the wall.
+#[test]
+fn tips_that_jam_on_the_wall_stick_instead_of_failing() {
+    use whisker_emu::model::simulation::flag;
+    let s = Scenario::from_toml(
+        whisker_emu::config::DEFAULT_TOML,
+        whisker_emu::config::DEFAULT_ORIGIN,
+    )
+    .unwrap();
+    let b = build(
+        &s,
+        &Origin {
+            name: "default".into(),
+            dir: ".".into(),
+        },
+    )
+    .unwrap();
+    let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
+    let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
+    let mut touched = [false; 2];
+    while st.time() < 0.03 - 1e-9 {
+        st.step();
+        for (f, name) in st.frame().iter().zip(&names) {
+            assert_eq!(
+                f.flags & flag::SOLVE_FAILED,
+                0,
+                "{name} at t = {:.6} s",
+                st.time()
+            );
+            for (i, n) in ["R_D1", "R_C1"].iter().enumerate() {
+                touched[i] |= name == n && f.phase != PhaseKind::Free;
+            }
+        }
+    }
+    assert_eq!(touched, [true, true]);
+}

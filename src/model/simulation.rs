@@ -2047,6 +2047,107 @@ impl WhiskerSim {
         Ok(kf)
     }
 
+    /// Continues the contact on `feature` with knot `nk` after an event at which the
+    /// quasi-static field was `(u_old, ud_old)`: basis change carrying (u, u̇), then the swap
+    /// of the quasi-static field (its jump excites the modes).
+    #[allow(clippy::too_many_arguments)]
+    fn switch_contact(
+        &mut self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        nk: Knot,
+        u_old: QsProfile,
+        ud_old: QsProfile,
+        ev: u32,
+    ) {
+        self.phase = Phase::Contact(ContactState {
+            obstacle,
+            feature,
+            a: nk,
+            b: nk,
+            pending: None,
+            det_sign: nk.sol.jac_det.signum(),
+            interval: 4,
+            prev: None,
+        });
+        let eps = 1.0 - nk.q[Q_SIGMA];
+        let jump = QsJump {
+            du: u_old,
+            dv: ud_old,
+        };
+        self.change_basis(feature.condition(), eps, &jump);
+        let (u_new, ud_new) = self.knot_qs(&nk);
+        self.add_jump_on_current(&QsJump {
+            du: u_new.scaled(-1.0),
+            dv: ud_new.scaled(-1.0),
+        });
+        self.events |= ev;
+        self.schedule_next_knot(scene);
+    }
+
+    /// At a fold of a stuck contact's branch, the contact slipping: the sliding equilibrium
+    /// (closest in base moment) whose slip goes the way its friction assumes and whose branch
+    /// goes on past a fixed look-ahead. A stick-slip event: the equilibrium jumps.
+    fn slip_through_fold(&self, scene: &Scene, st: &ContactState, k: &Knot) -> Option<Knot> {
+        if !matches!(k.spec.friction, Friction::Stick { .. }) {
+            return None;
+        }
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let mut best: Option<Knot> = None;
+        for dir in [1.0, -1.0] {
+            let spec = ContactSpec {
+                friction: Friction::Slide { dir },
+                ..k.spec
+            };
+            let Ok(nk) = self.solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            else {
+                continue;
+            };
+            let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
+            if nk.sol.normal <= 0.0 || nk.rates.slip * dir < 0.0 || !in_range {
+                continue;
+            }
+            let goes_on = self
+                .solve_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+                .is_ok_and(|k1| k1.sol.jac_det.signum() == nk.sol.jac_det.signum());
+            let closer = best
+                .as_ref()
+                .is_none_or(|b| (nk.sol.x.m0 - k.sol.x.m0).abs() < (b.sol.x.m0 - k.sol.x.m0).abs());
+            if goes_on && closer {
+                best = Some(nk);
+            }
+        }
+        best
+    }
+
+    /// At a fold of a sliding contact's branch, the contact sticking instead. A tip sliding on
+    /// a face, for one, meets a singular Jacobian where the friction-leaned force turns along
+    /// the whisker (axially rigid, it does not deflect under it), without the equilibrium
+    /// ending: the force then lies inside the friction cone, and the tip holds by sticking.
+    /// The stuck contact at the fold's instant, if it still holds a fixed look-ahead later
+    /// (pressing, with its force inside the cone); `None` if the branch really ends.
+    fn stick_through_fold(&self, scene: &Scene, st: &ContactState, k: &Knot) -> Option<Knot> {
+        if k.spec.mu == 0.0 || !matches!(k.spec.friction, Friction::Slide { .. }) {
+            return None;
+        }
+        let spec = ContactSpec {
+            friction: stick_anchor(k),
+            ..k.spec
+        };
+        let nk = self
+            .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            .ok()?;
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let k1 = self
+            .solve_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+            .ok()?;
+        let holds = k1.sol.normal > 0.0
+            && k1.sol.tangential.abs() < spec.mu * k1.sol.normal
+            && k1.sol.jac_det.signum() == nk.sol.jac_det.signum();
+        holds.then_some(nk)
+    }
+
     /// Whether the contact `k` on a corner, just carried over from face `f` ending there, turns
     /// the whisker's straight part beyond the corner into that face (read a fixed look-ahead
     /// later, as a new contact reads its slip direction).
@@ -2568,6 +2669,20 @@ impl WhiskerSim {
             };
             ud_old = self.knot_qs(lead.as_ref().unwrap_or(&st.a)).1;
         }
+        if e == EV_FOLD {
+            if let Some(nk) = self.stick_through_fold(scene, &st, &k) {
+                // Not the end of the equilibrium: the friction law changes (as EV_FRICTION).
+                let mut ns = st;
+                ns.a = nk;
+                ns.b = nk;
+                ns.prev = None;
+                ns.pending = None;
+                ns.det_sign = nk.sol.jac_det.signum();
+                self.phase = Phase::Contact(ns);
+                self.schedule_next_knot(scene);
+                return;
+            }
+        }
         // Candidate follow-ups, tried in order; None = free.
         let mut candidates: [Option<(Feature, WhiskerPoint)>; 2] = [None, None];
         let mut ev = event::DETACH;
@@ -2654,6 +2769,10 @@ impl WhiskerSim {
             }
             (EV_FOLD | EV_QUASI_STATIC, _) => {
                 ev = event::SNAP;
+                if let Some(nk) = self.slip_through_fold(scene, &st, &k) {
+                    self.switch_contact(scene, st.obstacle, st.feature, nk, u_old, ud_old, ev);
+                    return;
+                }
             }
             _ => {}
         }
@@ -2730,31 +2849,7 @@ impl WhiskerSim {
                 if nk.sol.normal > 0.0
                     && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip + 1e-9)
                 {
-                    let ns = ContactState {
-                        obstacle: st.obstacle,
-                        feature,
-                        a: nk,
-                        b: nk,
-                        pending: None,
-                        det_sign: nk.sol.jac_det.signum(),
-                        interval: 4,
-                        prev: None,
-                    };
-                    self.phase = Phase::Contact(ns);
-                    let eps = 1.0 - nk.q[Q_SIGMA];
-                    // Basis change carrying (u, u̇); then swap the quasi-static field.
-                    let jump = QsJump {
-                        du: u_old,
-                        dv: ud_old,
-                    };
-                    self.change_basis(feature.condition(), eps, &jump);
-                    let (u_new, ud_new) = self.knot_qs(&nk);
-                    self.add_jump_on_current(&QsJump {
-                        du: u_new.scaled(-1.0),
-                        dv: ud_new.scaled(-1.0),
-                    });
-                    self.events |= ev;
-                    self.schedule_next_knot(scene);
+                    self.switch_contact(scene, st.obstacle, feature, nk, u_old, ud_old, ev);
                     return;
                 }
             }
