@@ -1656,11 +1656,14 @@ impl WhiskerSim {
                         continue;
                     };
                     let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
-                    if k.sol.normal > 0.0 && consistent && !self.deflected_penetrates(o, &k) {
-                        let dist = (k.sol.x.m0 - x0.m0).abs();
-                        if pick.as_ref().is_none_or(|(d, _, _)| dist < *d) {
-                            pick = Some((dist, feature, k));
-                        }
+                    let dist = (k.sol.x.m0 - x0.m0).abs();
+                    if k.sol.normal > 0.0
+                        && consistent
+                        && pick.as_ref().is_none_or(|(d, _, _)| dist < *d)
+                        && !self.deflected_penetrates(o, &k)
+                        && self.goes_on(scene, obstacle, feature, &k)
+                    {
+                        pick = Some((dist, feature, k));
                     }
                 }
             }
@@ -1698,6 +1701,15 @@ impl WhiskerSim {
                 };
             }
         }
+    }
+
+    /// Whether the branch of knot `k` goes on a fixed look-ahead later without a fold (a
+    /// landing on the crossing of two branches — a face contact at the tip, where it meets the
+    /// tip-on-face branch — would fold at once and land again, at the same instant).
+    fn goes_on(&self, scene: &Scene, obstacle: usize, feature: Feature, k: &Knot) -> bool {
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        self.solve_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x)
+            .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
     }
 
     /// The translation [m] that brings `feature` onto the placed rest shape (`self.world`) when
