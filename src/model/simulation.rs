@@ -488,8 +488,9 @@ pub struct WhiskerSim {
     interp_cache: std::cell::Cell<Option<InterpCache>>,
     /// The cubics of the current stretch, keyed by (t_a, t_b); cleared with `interp_cache`.
     cubics: Option<StepCubics>,
-    /// The equilibrium the whisker was released from (a landing starts from it).
-    released: Option<(usize, Unknowns)>,
+    /// The equilibrium the whisker was released from (a landing starts from it): obstacle,
+    /// unknowns, and the whisker's tangent angle at the contact [rad].
+    released: Option<(usize, Unknowns, f64)>,
 }
 
 /// Base point of a base at rest, keyed by the pose (position [m], angle [rad]) it was computed for.
@@ -1611,14 +1612,14 @@ impl WhiskerSim {
         let prior = self
             .released
             .take()
-            .filter(|(i, _)| *i == obstacle)
-            .map(|(_, x)| x);
-        if let Some(x0) = prior {
+            .filter(|(i, _, _)| *i == obstacle)
+            .map(|(_, x, psi)| (x, psi));
+        if let Some((x0, psi0)) = prior {
             let clamp = self.clamp_at(&b);
             let mut pick: Option<(f64, Feature, Knot)> = None;
             // The tip on a face or a pole; or the whisker tangent to a face at the contact it
-            // had, lying along it either way (Fig 3: off the corner it rolled on, onto the face
-            // beside it).
+            // had, lying along it the way it pointed there (Fig 3: off the corner it rolled on,
+            // onto the face beside it).
             let tips = features
                 .into_iter()
                 .flatten()
@@ -1629,11 +1630,13 @@ impl WhiskerSim {
                 Shape::Wall { .. } => 1,
                 Shape::Circle { .. } => 0,
             };
-            let tangent = (0..faces).flat_map(|f| {
-                [
-                    (Feature::Face(f), Some(1.0)),
-                    (Feature::Face(f), Some(-1.0)),
-                ]
+            let tangent = (0..faces).map(|f| {
+                let (_, d, _, _) = o.face(f, t);
+                let along = psi0.cos() * d[0] + psi0.sin() * d[1];
+                (
+                    Feature::Face(f),
+                    Some(if along >= 0.0 { 1.0 } else { -1.0 }),
+                )
             });
             for (feature, orient) in tips.chain(tangent) {
                 let sigma = match orient {
@@ -2881,7 +2884,11 @@ impl WhiskerSim {
             _ => None,
         };
         self.released = match &self.phase {
-            Phase::Contact(st) => Some((st.obstacle, unknowns_of(&hermite(&st.a, &st.b, t).v))),
+            Phase::Contact(st) => Some((
+                st.obstacle,
+                unknowns_of(&hermite(&st.a, &st.b, t).v),
+                st.b.sol.end.y[2],
+            )),
             Phase::Free { .. } => None,
         };
         self.phase = Phase::Free {
