@@ -1711,7 +1711,7 @@ impl WhiskerSim {
     /// tip-on-face branch — would fold at once and land again, at the same instant).
     fn goes_on(&self, scene: &Scene, obstacle: usize, feature: Feature, k: &Knot) -> bool {
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        self.solve_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x)
+        self.continue_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x)
             .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
     }
 
@@ -2124,7 +2124,7 @@ impl WhiskerSim {
                 continue;
             }
             let goes_on = self
-                .solve_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+                .continue_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
                 .is_ok_and(|k1| k1.sol.jac_det.signum() == nk.sol.jac_det.signum());
             let closer = best
                 .as_ref()
@@ -2151,11 +2151,11 @@ impl WhiskerSim {
             ..k.spec
         };
         let nk = self
-            .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            .continue_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
             .ok()?;
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
         let k1 = self
-            .solve_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+            .continue_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
             .ok()?;
         let holds = k1.sol.normal > 0.0
             && k1.sol.tangential.abs() < spec.mu * k1.sol.normal
@@ -2175,7 +2175,7 @@ impl WhiskerSim {
         f: usize,
     ) -> bool {
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        let Ok(k1) = self.solve_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x) else {
+        let Ok(k1) = self.continue_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x) else {
             return true;
         };
         let (_, _, n, _) = scene.obstacles[obstacle].face(f, ahead);
@@ -2210,7 +2210,7 @@ impl WhiskerSim {
                 ..*spec
             };
             return self
-                .solve_knot(scene, obstacle, feature, &s, t, warm)
+                .continue_knot(scene, obstacle, feature, &s, t, warm)
                 .ok()
                 .filter(near);
         }
@@ -2220,7 +2220,7 @@ impl WhiskerSim {
                 friction: Friction::Slide { dir },
                 ..*spec
             };
-            if let Ok(k) = self.solve_knot(scene, obstacle, feature, &s, t, warm) {
+            if let Ok(k) = self.continue_knot(scene, obstacle, feature, &s, t, warm) {
                 if near(&k) {
                     if k.rates.slip * dir >= 0.0 {
                         return Some(k);
@@ -2234,7 +2234,7 @@ impl WhiskerSim {
             friction: stick_anchor(&k),
             ..*spec
         };
-        self.solve_knot(scene, obstacle, feature, &s, t, k.sol.x)
+        self.continue_knot(scene, obstacle, feature, &s, t, k.sol.x)
             .ok()
             .filter(near)
     }
