@@ -303,6 +303,10 @@ const FOLD_LEAD_STEPS: f64 = 2.0;
 /// `carry_over`); the event's location tolerance is far below it.
 const CARRY_OVER_TOL: f64 = 1e-3;
 
+/// Steps of the friction-coefficient homotopy by which a stuck contact at the end of its branch
+/// reaches the sliding equilibrium it slips to (see `slip_through_fold`).
+const SLIP_HOMOTOPY_STEPS: usize = 4;
+
 /// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
 /// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
 pub const LARGE_DEFLECTION_RAD: f64 = 0.5;
@@ -2101,39 +2105,41 @@ impl WhiskerSim {
         self.schedule_next_knot(scene);
     }
 
-    /// At a fold of a stuck contact's branch, the contact slipping: the sliding equilibrium
-    /// (closest in base moment) whose slip goes the way its friction assumes and whose branch
-    /// goes on past a fixed look-ahead. A stick-slip event: the equilibrium jumps.
+    /// At a fold of a stuck contact's branch, the contact slipping (a stick-slip event: the
+    /// equilibrium jumps). It slips the way its tangential force resists, T = −dir·μN. The
+    /// sliding equilibrium is reached by a homotopy in the friction coefficient: with μ' = |T|/N
+    /// the stuck state is itself a sliding one (its force on that cone's edge), and μ' is
+    /// raised to μ, each solve warm from the last. Accepted if it presses, slips the way it
+    /// assumes and goes on past a fixed look-ahead.
     fn slip_through_fold(&self, scene: &Scene, st: &ContactState, k: &Knot) -> Option<Knot> {
         if !matches!(k.spec.friction, Friction::Stick { .. }) {
             return None;
         }
-        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        let mut best: Option<Knot> = None;
-        for dir in [1.0, -1.0] {
+        let (n, tangential) = (k.sol.normal, k.sol.tangential);
+        if n <= 0.0 || tangential == 0.0 {
+            return None;
+        }
+        let dir = -tangential.signum();
+        let mu0 = (tangential.abs() / n).min(k.spec.mu);
+        let mut x = k.sol.x;
+        let mut last = None;
+        for i in 0..=SLIP_HOMOTOPY_STEPS {
+            let f = i as f64 / SLIP_HOMOTOPY_STEPS as f64;
             let spec = ContactSpec {
+                mu: mu0 + (k.spec.mu - mu0) * f,
                 friction: Friction::Slide { dir },
                 ..k.spec
             };
-            let Ok(nk) = self.solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
-            else {
-                continue;
-            };
-            let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
-            if nk.sol.normal <= 0.0 || nk.rates.slip * dir < 0.0 || !in_range {
-                continue;
-            }
-            let goes_on = self
-                .continue_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
-                .is_ok_and(|k1| k1.sol.jac_det.signum() == nk.sol.jac_det.signum());
-            let closer = best
-                .as_ref()
-                .is_none_or(|b| (nk.sol.x.m0 - k.sol.x.m0).abs() < (b.sol.x.m0 - k.sol.x.m0).abs());
-            if goes_on && closer {
-                best = Some(nk);
-            }
+            let nk = self
+                .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, x)
+                .ok()?;
+            x = nk.sol.x;
+            last = Some(nk);
         }
-        best
+        let nk = last?;
+        let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
+        let holds = nk.sol.normal > 0.0 && nk.rates.slip * dir >= 0.0 && in_range;
+        (holds && self.goes_on(scene, st.obstacle, st.feature, &nk)).then_some(nk)
     }
 
     /// At a fold of a sliding contact's branch, the contact sticking instead. A tip sliding on
