@@ -223,12 +223,15 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
     assert!(worst < 1e-3 * peak, "κ differs by {worst} of a peak {peak}");
 }
 
-/// In the default scene's first protraction the tips of R_D1 and R_C1 meet the wall at an angle
-/// where, sliding, the friction-leaned force turns along the whisker: the sliding branch's
-/// Jacobian is singular there without the equilibrium ending. The tips stick and hold on; they
-/// used to be released there and, finding nowhere to land, let through the wall.
+/// The default scene's first whisk, 0.1 s, without a failed solve. In the protraction the tips
+/// of R_D1 and R_C1 meet the wall at an angle where, sliding, the friction-leaned force turns
+/// along the whisker: the sliding branch's Jacobian is singular there without the equilibrium
+/// ending, and the tips stick and hold on. In the retraction R_B1, R_C2 and R_D2 lie stuck
+/// along the wall until their stuck branch ends, with no sliding equilibrium at the wall's μ: a
+/// frictional jam, they go on frictionless (flagged). Both used to release the whisker, which
+/// found nowhere to land and went through the wall.
 #[test]
-fn tips_that_jam_on_the_wall_stick_instead_of_failing() {
+fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     use whisker_emu::model::simulation::flag;
     let s = Scenario::from_toml(
         whisker_emu::config::DEFAULT_TOML,
@@ -246,7 +249,8 @@ fn tips_that_jam_on_the_wall_stick_instead_of_failing() {
     let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
     let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
     let mut touched = [false; 2];
-    while st.time() < 0.03 - 1e-9 {
+    let mut jammed = false;
+    while st.time() < 0.1 - 1e-9 {
         st.step();
         for (f, name) in st.frame().iter().zip(&names) {
             assert_eq!(
@@ -256,9 +260,11 @@ fn tips_that_jam_on_the_wall_stick_instead_of_failing() {
                 st.time()
             );
             for (i, n) in ["R_D1", "R_C1"].iter().enumerate() {
-                touched[i] |= name == n && f.phase != PhaseKind::Free;
+                touched[i] |= name == n && f.phase != PhaseKind::Free && st.time() < 0.03;
             }
+            jammed |= name == &"R_B1" && f.flags & flag::FRICTION_JAM != 0;
         }
     }
     assert_eq!(touched, [true, true]);
+    assert!(jammed, "R_B1's jam in the retraction");
 }

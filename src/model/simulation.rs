@@ -2110,8 +2110,15 @@ impl WhiskerSim {
     /// sliding equilibrium is reached by a homotopy in the friction coefficient: with μ' = |T|/N
     /// the stuck state is itself a sliding one (its force on that cone's edge), and μ' is
     /// raised to μ, each solve warm from the last. Accepted if it presses, slips the way it
-    /// assumes and goes on past a fixed look-ahead.
-    fn slip_through_fold(&self, scene: &Scene, st: &ContactState, k: &Knot) -> Option<Knot> {
+    /// assumes and goes on past a fixed look-ahead. If the sliding branch ends before μ' reaches
+    /// μ, friction has no quasi-static answer (a jam, MODEL.md §8): the contact goes on
+    /// frictionless, and the second value is true (the caller flags it).
+    fn slip_through_fold(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        k: &Knot,
+    ) -> Option<(Knot, bool)> {
         if !matches!(k.spec.friction, Friction::Stick { .. }) {
             return None;
         }
@@ -2121,8 +2128,15 @@ impl WhiskerSim {
         }
         let dir = -tangential.signum();
         let mu0 = (tangential.abs() / n).min(k.spec.mu);
+        let admissible = |nk: &Knot, dir: f64| {
+            let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
+            nk.sol.normal > 0.0
+                && (nk.spec.mu == 0.0 || nk.rates.slip * dir >= 0.0)
+                && in_range
+                && self.goes_on(scene, st.obstacle, st.feature, nk)
+        };
         let mut x = k.sol.x;
-        let mut last = None;
+        let mut reached = None;
         for i in 0..=SLIP_HOMOTOPY_STEPS {
             let f = i as f64 / SLIP_HOMOTOPY_STEPS as f64;
             let spec = ContactSpec {
@@ -2130,16 +2144,29 @@ impl WhiskerSim {
                 friction: Friction::Slide { dir },
                 ..k.spec
             };
-            let nk = self
-                .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, x)
-                .ok()?;
-            x = nk.sol.x;
-            last = Some(nk);
+            match self.solve_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
+                Ok(nk) => {
+                    x = nk.sol.x;
+                    reached = Some(nk);
+                }
+                Err(_) => {
+                    reached = None;
+                    break;
+                }
+            }
         }
-        let nk = last?;
-        let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
-        let holds = nk.sol.normal > 0.0 && nk.rates.slip * dir >= 0.0 && in_range;
-        (holds && self.goes_on(scene, st.obstacle, st.feature, &nk)).then_some(nk)
+        if let Some(nk) = reached {
+            return admissible(&nk, dir).then_some((nk, false));
+        }
+        let spec = ContactSpec {
+            mu: 0.0,
+            friction: Friction::Slide { dir: 1.0 },
+            ..k.spec
+        };
+        let nk = self
+            .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            .ok()?;
+        admissible(&nk, 1.0).then_some((nk, true))
     }
 
     /// At a fold of a sliding contact's branch, the contact sticking instead. A tip sliding on
@@ -2790,7 +2817,10 @@ impl WhiskerSim {
             }
             (EV_FOLD | EV_QUASI_STATIC, _) => {
                 ev = event::SNAP;
-                if let Some(nk) = self.slip_through_fold(scene, &st, &k) {
+                if let Some((nk, jammed)) = self.slip_through_fold(scene, &st, &k) {
+                    if jammed {
+                        self.flags |= flag::FRICTION_JAM;
+                    }
                     self.switch_contact(scene, st.obstacle, st.feature, nk, u_old, ud_old, ev);
                     return;
                 }
