@@ -131,9 +131,14 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     let mut diagnostics = Vec::new();
     for sim in stepper.sims_mut() {
         sim.take_diagnostics(&mut diagnostics);
-    }
-    for d in &diagnostics {
-        eprintln!("warning: t = {:.6} s: {}", d.t, d.error);
+        for d in diagnostics.drain(..) {
+            eprintln!(
+                "warning: {}, t = {:.6} s: {} (flagged solve_failed)",
+                sim.setup().name,
+                d.t,
+                d.error
+            );
+        }
     }
     if let (Some(path), Some(rec)) = (&args.plot, recording) {
         plot::draw(path, &rec, stepper.scene()).map_err(Failure::runtime)?;

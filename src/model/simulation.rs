@@ -373,13 +373,34 @@ impl WhiskerSample {
     }
 }
 
-/// A failed solve, reported with its state (the whisker is released, never silently).
+/// A failure of the quasi-static model, reported with its state (the whisker is released,
+/// never silently; its samples carry [`flag::SOLVE_FAILED`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Diagnostic {
     /// Time [s].
     pub t: f64,
-    /// The error with the state that caused it.
-    pub error: StaticsError,
+    /// What failed.
+    pub error: Problem,
+}
+
+/// What a [`Diagnostic`] reports.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Problem {
+    /// A static solve failed, with the state that caused it; the whisker was released.
+    #[error("{0}; the whisker was released")]
+    Solve(StaticsError),
+    /// Released while its rest shape penetrates an obstacle, the whisker found no equilibrium
+    /// on it to land on; it is let through the obstacle until clear of it.
+    #[error(
+        "released inside obstacle {obstacle} at base angle {base_angle_rad} rad, the whisker \
+         found no equilibrium on it to land on; it passes through until clear"
+    )]
+    NoLanding {
+        /// Index of the obstacle in the scene.
+        obstacle: usize,
+        /// Base tangent angle [rad].
+        base_angle_rad: f64,
+    },
 }
 
 /// Which feature of which obstacle is touched.
@@ -1700,6 +1721,15 @@ impl WhiskerSim {
             }
             None => {
                 // Nowhere to land: report it and let the whisker through the obstacle.
+                if self.diagnostics.len() < self.diagnostics.capacity() {
+                    self.diagnostics.push(Diagnostic {
+                        t,
+                        error: Problem::NoLanding {
+                            obstacle,
+                            base_angle_rad: b.angle,
+                        },
+                    });
+                }
                 self.flags |= flag::SOLVE_FAILED;
                 self.phase = Phase::Free {
                     next_check: t + self.params.dt,
@@ -2561,7 +2591,6 @@ impl WhiskerSim {
             return;
         };
         let (mut lo, mut hi) = (st.a, tb);
-        let mut last_err = None;
         for _ in 0..40 {
             // To 10 ns (or 1e-9 of t): far below a step, and each halving is a solve.
             if hi - lo.t <= (1e-9 * hi.abs()).max(1e-8) {
@@ -2579,22 +2608,15 @@ impl WhiskerSim {
                 // Knots whose rates already break the quasi-static assumption count as past the
                 // end of the branch (their rates would make the interpolation overshoot).
                 Ok(k) if k.rates.sigma.abs() <= 1.0 / self.setup.whisker.k_s() => lo = k,
-                Ok(_) => hi = tm,
-                Err(e) => {
-                    hi = tm;
-                    last_err = Some(e);
-                }
+                // Past the end of the branch: the failure is what locates it, not an error (the
+                // snap that follows is the report).
+                Ok(_) | Err(_) => hi = tm,
             }
         }
         let _ = ta;
         st.b = lo;
         st.pending = Some(EV_FOLD);
         self.phase = Phase::Contact(st);
-        if let Some(e) = last_err {
-            if self.diagnostics.len() < self.diagnostics.capacity() {
-                self.diagnostics.push(Diagnostic { t: hi, error: e });
-            }
-        }
     }
 
     /// Called when the dynamics reach knot b: apply a pending event or move on.
@@ -2949,7 +2971,10 @@ impl WhiskerSim {
 
     fn fail(&mut self, scene: &Scene, t: f64, e: StaticsError) {
         if self.diagnostics.len() < self.diagnostics.capacity() {
-            self.diagnostics.push(Diagnostic { t, error: e });
+            self.diagnostics.push(Diagnostic {
+                t,
+                error: Problem::Solve(e),
+            });
         }
         self.flags |= flag::SOLVE_FAILED;
         let (u, ud) = match &self.phase {
