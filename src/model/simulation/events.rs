@@ -1,0 +1,263 @@
+//! Contact events: the event functions evaluated at each knot, their roots located between
+//! knots by regula falsi on full solves, the end of a branch located by its solves failing past
+//! it, and the second-contact check.
+
+use super::*;
+
+impl WhiskerSim {
+    /// Event functions (≥ 0 while the contact hypothesis holds).
+    pub(super) fn event_values(&self, scene: &Scene, st: &ContactState, k: &Knot) -> [f64; NE] {
+        let mut g = [f64::INFINITY; NE];
+        let o = &scene.obstacles[st.obstacle];
+        g[EV_NORMAL] = k.sol.normal;
+        let psi = k.sol.end.y[2];
+        let tc = [psi.cos(), psi.sin()];
+        let rc = [k.sol.end.y[0] * self.l, k.sol.end.y[1] * self.l];
+        match st.feature {
+            Feature::Vertex(v) => {
+                g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+                let nf = o.faces();
+                // The whisker beyond the corner comes to lie along an adjacent face when it points
+                // along that face (away from the corner) and its normal component vanishes.
+                let (_, d_prev, n_prev, _) = o.face((v + nf - 1) % nf, k.t);
+                let (_, d_next, n_next, _) = o.face(v, k.t);
+                // Face v−1 runs into the corner (away from it: −d), face v out of it (+d).
+                if -(tc[0] * d_prev[0] + tc[1] * d_prev[1]) > 0.0 {
+                    g[EV_SLIDE_PREV] = tc[0] * n_prev[0] + tc[1] * n_prev[1];
+                }
+                if tc[0] * d_next[0] + tc[1] * d_next[1] > 0.0 {
+                    g[EV_SLIDE_NEXT] = tc[0] * n_next[0] + tc[1] * n_next[1];
+                }
+            }
+            Feature::Face(f) | Feature::TipFace(f) => {
+                let (a, d, n, len) = o.face(f, k.t);
+                let lambda = (rc[0] - a[0]) * d[0] + (rc[1] - a[1]) * d[1];
+                if len.is_finite() {
+                    g[EV_FACE_START] = lambda;
+                    g[EV_FACE_END] = len - lambda;
+                }
+                if matches!(st.feature, Feature::Face(_)) {
+                    g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+                } else {
+                    g[EV_FLATTEN] = -(tc[0] * n[0] + tc[1] * n[1]);
+                }
+            }
+            Feature::Circle => {
+                g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+            }
+            Feature::TipCircle => {
+                if let Shape::Circle { center, .. } = &o.shape {
+                    let c = [
+                        center[0] + o.velocity[0] * k.t,
+                        center[1] + o.velocity[1] * k.t,
+                    ];
+                    let r = [rc[0] - c[0], rc[1] - c[1]];
+                    let len = r[0].hypot(r[1]);
+                    g[EV_FLATTEN] = -(tc[0] * r[0] + tc[1] * r[1]) / len;
+                }
+            }
+        }
+        g[EV_FRICTION] = match k.spec.friction {
+            Friction::Slide { dir } => {
+                if k.spec.mu > 0.0 {
+                    dir * k.rates.slip
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Friction::Stick { .. } => k.spec.mu * k.sol.normal - k.sol.tangential.abs(),
+        };
+        g[EV_FOLD] = st.det_sign * k.sol.jac_det;
+        // Quasi-static means slow next to the whisker's own dynamics: the contact point may not
+        // move along the whisker faster than a bending wave crosses it (≈ L per k). Beyond
+        // that — approaching a fold, where the rates diverge — the whisker snaps.
+        g[EV_QUASI_STATIC] = 1.0 / self.setup.whisker.k_s() - k.rates.sigma.abs();
+        g
+    }
+
+    /// Finds the first event between the knots a and b, moves b there and marks it pending.
+    pub(super) fn check_events(&mut self, scene: &Scene) {
+        self.interp_cache.set(None);
+        self.cubics = None;
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        let ga = self.event_values(scene, &st, &st.a);
+        let gb = self.event_values(scene, &st, &st.b);
+        let mut first: Option<(f64, usize, Knot)> = None;
+        let mut normal_event = None;
+        for e in 0..NE {
+            if ga[e] >= 0.0 && gb[e] < 0.0 {
+                if let Some((te, k)) = self.locate_event(scene, &st, e) {
+                    if e == EV_NORMAL {
+                        normal_event = Some((te, e, k));
+                    }
+                    if first.as_ref().is_none_or(|f| te < f.0) {
+                        first = Some((te, e, k));
+                    }
+                }
+            }
+        }
+        let mut first: Option<(f64, usize, Knot)> = first;
+        if let (Some(f), Some(n)) = (first.as_ref(), normal_event) {
+            // When the force vanishes, the friction law and the geometry change with it: the
+            // detachment wins over events located within a microsecond of it.
+            if f.1 != EV_NORMAL && (n.0 - f.0).abs() < 1e-6 {
+                first = Some(n);
+            }
+        }
+        if let Some((_, e, k)) = first {
+            st.b = k;
+            st.pending = Some(e);
+        }
+        if st.b.sol.end.max_deflection > LARGE_DEFLECTION_RAD {
+            self.flags |= flag::LARGE_DEFLECTION;
+        }
+        self.second = self.touches_another(scene, &st, &st.b);
+        self.phase = Phase::Contact(st);
+    }
+
+    /// Whether the deflected whisker at knot `k` (approximated by base → contact → straight
+    /// continuation to the tip) enters another obstacle, or the same obstacle elsewhere.
+    pub(super) fn touches_another(&self, scene: &Scene, st: &ContactState, k: &Knot) -> bool {
+        // The equilibrium profile at the knot (base → contact, then straight to the tip), on the
+        // stack: 24 geometric RK4 steps are ample to see an obstacle cross it.
+        const STEPS: usize = 24;
+        let l = self.l;
+        let sigma_end = if k.spec.at == WhiskerPoint::Tip {
+            self.sigma_tip
+        } else {
+            k.sol.x.sigma
+        };
+        let shot = statics::shooting::Shot {
+            base: k.clamp.base,
+            angle: k.clamp.angle,
+            curvature: k.clamp.curvature,
+            m0: k.sol.x.m0,
+            force: k.sol.x.force,
+            sigma_end,
+        };
+        let mut pts = [[0.0; 2]; STEPS + 2];
+        let mut n = 0;
+        let end = statics::shooting::integrate_profile(&shot, STEPS, |_, y| {
+            pts[n] = [y[0] * l, y[1] * l];
+            n += 1;
+        });
+        let beyond = (self.sigma_tip - sigma_end) * l;
+        let on_contact = n; // points[..n] end at the contact
+        if beyond > 0.0 {
+            let last = pts[n - 1];
+            pts[n] = [
+                last[0] + beyond * end[2].cos(),
+                last[1] + beyond * end[2].sin(),
+            ];
+            n += 1;
+        }
+        let base = pts[0];
+        let reach = self.setup.whisker.params().length_m;
+        scene.obstacles.iter().enumerate().any(|(i, o)| {
+            if !o.visible_at(self.setup.plane_height_m) || o.coarse_distance(base, reach, k.t) > 0.0
+            {
+                return false;
+            }
+            if i == st.obstacle {
+                // Touching the contact surface itself near the contact does not count: only the
+                // part of the whisker up to 95 % of the way to the contact is tested.
+                let mut near = pts;
+                let m = on_contact;
+                let (a, b) = (near[m - 2], near[m - 1]);
+                near[m - 1] = [a[0] + 0.5 * (b[0] - a[0]), a[1] + 0.5 * (b[1] - a[1])];
+                o.intersects_polyline(&near[..m], k.t)
+            } else {
+                o.intersects_polyline(&pts[..n], k.t)
+            }
+        })
+    }
+
+    /// Root of event function `e` between knots a and b (Illinois regula falsi on solves).
+    pub(super) fn locate_event(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        e: usize,
+    ) -> Option<(f64, Knot)> {
+        let (mut lo, mut hi) = (st.a, st.b);
+        let mut glo = self.event_values(scene, st, &lo)[e];
+        let mut ghi = self.event_values(scene, st, &hi)[e];
+        let mut side = 0;
+        for _ in 0..60 {
+            if hi.t - lo.t <= 1e-10 * hi.t.abs().max(1e-3) {
+                break;
+            }
+            let mut tm = if glo.is_finite() && ghi.is_finite() && glo != ghi {
+                lo.t + (hi.t - lo.t) * glo / (glo - ghi)
+            } else {
+                0.5 * (lo.t + hi.t)
+            };
+            if !(tm > lo.t && tm < hi.t) {
+                tm = 0.5 * (lo.t + hi.t);
+            }
+            let warm = unknowns_of(&hermite(&lo, &hi, tm).v);
+            let k = match self.continue_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
+                Ok(k) => k,
+                Err(_) => {
+                    // The branch ends before tm: treat the failure point as the event side.
+                    hi = Knot { t: tm, ..hi };
+                    ghi = -1.0;
+                    continue;
+                }
+            };
+            let g = self.event_values(scene, st, &k)[e];
+            if g >= 0.0 {
+                lo = k;
+                glo = g;
+                if side == -1 {
+                    ghi *= 0.5;
+                }
+                side = -1;
+            } else {
+                hi = k;
+                ghi = g;
+                if side == 1 {
+                    glo *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        Some((lo.t, lo))
+    }
+
+    /// The solve failed somewhere in (ta, tb]: find the last good time and snap there.
+    pub(super) fn locate_failure(&mut self, scene: &Scene, ta: f64, tb: f64) {
+        let Phase::Contact(mut st) = self.phase else {
+            return;
+        };
+        let (mut lo, mut hi) = (st.a, tb);
+        for _ in 0..40 {
+            // To 10 ns (or 1e-9 of t): far below a step, and each halving is a solve.
+            if hi - lo.t <= (1e-9 * hi.abs()).max(1e-8) {
+                break;
+            }
+            let tm = 0.5 * (lo.t + hi);
+            match self.continue_knot(
+                scene,
+                st.obstacle,
+                st.feature,
+                &lo.spec,
+                tm,
+                extrapolate(&lo, tm),
+            ) {
+                // Knots whose rates already break the quasi-static assumption count as past the
+                // end of the branch (their rates would make the interpolation overshoot).
+                Ok(k) if k.rates.sigma.abs() <= 1.0 / self.setup.whisker.k_s() => lo = k,
+                // Past the end of the branch: the failure is what locates it, not an error (the
+                // snap that follows is the report).
+                Ok(_) | Err(_) => hi = tm,
+            }
+        }
+        let _ = ta;
+        st.b = lo;
+        st.pending = Some(EV_FOLD);
+        self.phase = Phase::Contact(st);
+    }
+}

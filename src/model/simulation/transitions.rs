@@ -1,0 +1,510 @@
+//! Phase transitions at located events: the follow-up contact (carried over under load, or
+//! solved afresh as a jump), the friction law changing at a fold, release and failure.
+
+use super::*;
+
+impl WhiskerSim {
+    /// Continues the contact on `feature` with knot `nk` after an event at which the
+    /// quasi-static field was `(u_old, ud_old)`: basis change carrying (u, u̇), then the swap
+    /// of the quasi-static field (its jump excites the modes).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn switch_contact(
+        &mut self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        nk: Knot,
+        u_old: QsProfile,
+        ud_old: QsProfile,
+        ev: u32,
+    ) {
+        self.phase = Phase::Contact(ContactState {
+            obstacle,
+            feature,
+            a: nk,
+            b: nk,
+            pending: None,
+            det_sign: nk.sol.jac_det.signum(),
+            interval: 4,
+            prev: None,
+        });
+        let eps = 1.0 - nk.q[Q_SIGMA];
+        let jump = QsJump {
+            du: u_old,
+            dv: ud_old,
+        };
+        self.change_basis(feature.condition(), eps, &jump);
+        let (u_new, ud_new) = self.knot_qs(&nk);
+        self.add_jump_on_current(&QsJump {
+            du: u_new.scaled(-1.0),
+            dv: ud_new.scaled(-1.0),
+        });
+        self.events |= ev;
+        self.schedule_next_knot(scene);
+    }
+
+    /// At a fold of a stuck contact's branch, the contact slipping (a stick-slip event: the
+    /// equilibrium jumps). It slips the way its tangential force resists, T = −dir·μN. The
+    /// sliding equilibrium is reached by a homotopy in the friction coefficient: with μ' = |T|/N
+    /// the stuck state is itself a sliding one (its force on that cone's edge), and μ' is
+    /// raised to μ, each solve warm from the last. Accepted if it presses, slips the way it
+    /// assumes and goes on past a fixed look-ahead. If the sliding branch ends before μ' reaches
+    /// μ, friction has no quasi-static answer (a jam, MODEL.md §8): the contact goes on
+    /// frictionless, and the second value is true (the caller flags it).
+    pub(super) fn slip_through_fold(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        k: &Knot,
+    ) -> Option<(Knot, bool)> {
+        if !matches!(k.spec.friction, Friction::Stick { .. }) {
+            return None;
+        }
+        let (n, tangential) = (k.sol.normal, k.sol.tangential);
+        if n <= 0.0 || tangential == 0.0 {
+            return None;
+        }
+        let dir = -tangential.signum();
+        let mu0 = (tangential.abs() / n).min(k.spec.mu);
+        let admissible = |nk: &Knot, dir: f64| {
+            let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
+            nk.sol.normal > 0.0
+                && (nk.spec.mu == 0.0 || nk.rates.slip * dir >= 0.0)
+                && in_range
+                && self.goes_on(scene, st.obstacle, st.feature, nk)
+        };
+        let mut x = k.sol.x;
+        let mut reached = None;
+        for i in 0..=SLIP_HOMOTOPY_STEPS {
+            let f = i as f64 / SLIP_HOMOTOPY_STEPS as f64;
+            let spec = ContactSpec {
+                mu: mu0 + (k.spec.mu - mu0) * f,
+                friction: Friction::Slide { dir },
+                ..k.spec
+            };
+            match self.solve_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
+                Ok(nk) => {
+                    x = nk.sol.x;
+                    reached = Some(nk);
+                }
+                Err(_) => {
+                    reached = None;
+                    break;
+                }
+            }
+        }
+        if let Some(nk) = reached {
+            return admissible(&nk, dir).then_some((nk, false));
+        }
+        let spec = ContactSpec {
+            mu: 0.0,
+            friction: Friction::Slide { dir: 1.0 },
+            ..k.spec
+        };
+        let nk = self
+            .solve_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            .ok()?;
+        admissible(&nk, 1.0).then_some((nk, true))
+    }
+
+    /// At a fold of a sliding contact's branch, the contact sticking instead. A tip sliding on
+    /// a face, for one, meets a singular Jacobian where the friction-leaned force turns along
+    /// the whisker (axially rigid, it does not deflect under it), without the equilibrium
+    /// ending: the force then lies inside the friction cone, and the tip holds by sticking.
+    /// The stuck contact at the fold's instant, if it still holds a fixed look-ahead later
+    /// (pressing, with its force inside the cone); `None` if the branch really ends.
+    pub(super) fn stick_through_fold(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        k: &Knot,
+    ) -> Option<Knot> {
+        if k.spec.mu == 0.0 || !matches!(k.spec.friction, Friction::Slide { .. }) {
+            return None;
+        }
+        let spec = ContactSpec {
+            friction: stick_anchor(k),
+            ..k.spec
+        };
+        let nk = self
+            .continue_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+            .ok()?;
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let k1 = self
+            .continue_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+            .ok()?;
+        let holds = k1.sol.normal > 0.0
+            && k1.sol.tangential.abs() < spec.mu * k1.sol.normal
+            && k1.sol.jac_det.signum() == nk.sol.jac_det.signum();
+        holds.then_some(nk)
+    }
+
+    /// Whether the contact `k` on a corner, just carried over from face `f` ending there, turns
+    /// the whisker's straight part beyond the corner into that face (read a fixed look-ahead
+    /// later, as a new contact reads its slip direction).
+    pub(super) fn tip_turns_into(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: &Knot,
+        f: usize,
+    ) -> bool {
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let Ok(k1) = self.continue_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x) else {
+            return true;
+        };
+        let (_, _, n, _) = scene.obstacles[obstacle].face(f, ahead);
+        let psi = k1.sol.end.y[2];
+        psi.cos() * n[0] + psi.sin() * n[1] < 0.0
+    }
+
+    /// A loaded contact that moves onto another surface element of its obstacle (off a face's
+    /// end onto its corner, off a corner onto a face, the tip coming to lie along a face): at
+    /// the event the equilibrium it had is, to the event's location tolerance, one of the new
+    /// element's, with the force leaned the same way. The new contact goes on from it, sliding
+    /// the way its own motion goes, or sticking where it is if neither way is consistent.
+    /// `None` if no solution of the new contact continues the old one's base moment (the
+    /// caller then solves the contact afresh, as a jump).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn carry_over(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        spec: &ContactSpec,
+        t: f64,
+        from: &Knot,
+        warm: Unknowns,
+    ) -> Option<Knot> {
+        let x = &from.sol.x;
+        let scale = x.m0.abs() + x.force[0].hypot(x.force[1]);
+        let near = |k: &Knot| (k.sol.x.m0 - x.m0).abs() <= CARRY_OVER_TOL * scale;
+        if spec.mu == 0.0 {
+            let s = ContactSpec {
+                friction: Friction::Slide { dir: 1.0 },
+                ..*spec
+            };
+            return self
+                .continue_knot(scene, obstacle, feature, &s, t, warm)
+                .ok()
+                .filter(near);
+        }
+        let mut inconsistent = None;
+        for dir in [1.0, -1.0] {
+            let s = ContactSpec {
+                friction: Friction::Slide { dir },
+                ..*spec
+            };
+            if let Ok(k) = self.continue_knot(scene, obstacle, feature, &s, t, warm) {
+                if near(&k) {
+                    if k.rates.slip * dir >= 0.0 {
+                        return Some(k);
+                    }
+                    inconsistent = Some(k);
+                }
+            }
+        }
+        let k = inconsistent?;
+        let s = ContactSpec {
+            friction: stick_anchor(&k),
+            ..*spec
+        };
+        self.continue_knot(scene, obstacle, feature, &s, t, k.sol.x)
+            .ok()
+            .filter(near)
+    }
+
+    /// Applies the transition flagged by event function `e` at knot `k`.
+    #[inline(never)]
+    pub(super) fn transition(&mut self, scene: &Scene, e: usize, k: Knot) {
+        self.f_valid = false;
+        self.interp_cache.set(None);
+        self.cubics = None;
+        let Phase::Contact(st) = self.phase else {
+            return;
+        };
+        let o = &scene.obstacles[st.obstacle];
+        let t = k.t;
+        let (u_old, mut ud_old) = self.knot_qs(&k);
+        if e == EV_FOLD || e == EV_QUASI_STATIC {
+            // At a fold the quasi-static rates diverge; the whisker leaves it with the velocity
+            // it had on the branch a fixed lead before it (not at the last knot, which would
+            // make the release depend on where the knots fell).
+            // Only within the current stretch of the track (after a, whose contact and friction
+            // law hold there), and on the branch it followed.
+            let tl = t - FOLD_LEAD_STEPS * self.params.dt;
+            let lead = if tl > st.a.t {
+                let warm = unknowns_of(&hermite(&st.a, &k, tl).v);
+                self.solve_knot(scene, st.obstacle, st.feature, &st.a.spec, tl, warm)
+                    .ok()
+                    .filter(|l| l.sol.jac_det.signum() == st.det_sign)
+            } else {
+                None
+            };
+            ud_old = self.knot_qs(lead.as_ref().unwrap_or(&st.a)).1;
+        }
+        if e == EV_FOLD {
+            if let Some(nk) = self.stick_through_fold(scene, &st, &k) {
+                // Not the end of the equilibrium: the friction law changes (as EV_FRICTION).
+                let mut ns = st;
+                ns.a = nk;
+                ns.b = nk;
+                ns.prev = None;
+                ns.pending = None;
+                ns.det_sign = nk.sol.jac_det.signum();
+                self.phase = Phase::Contact(ns);
+                self.schedule_next_knot(scene);
+                return;
+            }
+        }
+        // Candidate follow-ups, tried in order; None = free.
+        let mut candidates: [Option<(Feature, WhiskerPoint)>; 2] = [None, None];
+        let mut ev = event::DETACH;
+        match (e, st.feature) {
+            (EV_FRICTION, _) => {
+                // Friction state change: same contact, new friction law, no basis change.
+                let mut spec = k.spec;
+                spec.friction = match k.spec.friction {
+                    Friction::Slide { .. } => stick_anchor(&k),
+                    Friction::Stick { .. } => Friction::Slide {
+                        dir: -k.sol.tangential.signum(),
+                    },
+                };
+                match self.solve_knot(scene, st.obstacle, st.feature, &spec, t, k.sol.x) {
+                    Ok(nk) => {
+                        let mut ns = st;
+                        ns.a = nk;
+                        ns.b = nk;
+                        ns.prev = None;
+                        ns.pending = None;
+                        ns.det_sign = nk.sol.jac_det.signum();
+                        self.phase = Phase::Contact(ns);
+                        self.schedule_next_knot(scene);
+                    }
+                    // A friction change as the force vanishes is a detachment.
+                    Err(_)
+                        if k.sol.normal
+                            <= 1e-9
+                                * (k.sol.x.force[0].hypot(k.sol.x.force[1])
+                                    + k.sol.x.m0.abs()
+                                    + 1e-12) =>
+                    {
+                        self.release(scene, t, &u_old, &ud_old, event::DETACH);
+                    }
+                    Err(err) => self.fail(scene, t, err),
+                }
+                return;
+            }
+            (EV_NORMAL, _) => {}
+            (EV_TIP, Feature::Vertex(v)) => {
+                ev = event::SLIP_OFF;
+                let nf = o.faces();
+                candidates = [
+                    Some((Feature::TipFace((v + nf - 1) % nf), WhiskerPoint::Tip)),
+                    Some((Feature::TipFace(v), WhiskerPoint::Tip)),
+                ];
+            }
+            (EV_TIP, Feature::Circle) => {
+                ev = event::SLIP_OFF;
+                candidates[0] = Some((Feature::TipCircle, WhiskerPoint::Tip));
+            }
+            (EV_TIP, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] = Some((Feature::TipFace(f), WhiskerPoint::Tip));
+            }
+            (EV_SLIDE_PREV, Feature::Vertex(v)) => {
+                ev = event::SLIDE;
+                let nf = o.faces();
+                candidates[0] = Some((Feature::Face((v + nf - 1) % nf), WhiskerPoint::Interior));
+            }
+            (EV_SLIDE_NEXT, Feature::Vertex(v)) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Face(v), WhiskerPoint::Interior));
+            }
+            (EV_FACE_START, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] = Some((Feature::Vertex(f), WhiskerPoint::Interior));
+            }
+            (EV_FACE_END, Feature::Face(f)) => {
+                ev = event::ROLL;
+                candidates[0] =
+                    Some((Feature::Vertex((f + 1) % o.faces()), WhiskerPoint::Interior));
+            }
+            (EV_FACE_START | EV_FACE_END, Feature::TipFace(_)) => {
+                ev = event::SLIP_OFF;
+            }
+            (EV_FLATTEN, Feature::TipFace(f)) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Face(f), WhiskerPoint::Interior));
+            }
+            (EV_FLATTEN, Feature::TipCircle) => {
+                ev = event::SLIDE;
+                candidates[0] = Some((Feature::Circle, WhiskerPoint::Interior));
+            }
+            (EV_FOLD | EV_QUASI_STATIC, _) => {
+                ev = event::SNAP;
+                if let Some((nk, jammed)) = self.slip_through_fold(scene, &st, &k) {
+                    if jammed {
+                        self.flags |= flag::FRICTION_JAM;
+                    }
+                    self.switch_contact(scene, st.obstacle, st.feature, nk, u_old, ud_old, ev);
+                    return;
+                }
+            }
+            _ => {}
+        }
+        for cand in candidates.into_iter().flatten() {
+            let (feature, at) = cand;
+            let mut spec = k.spec;
+            spec.at = at;
+            spec.surface = self.surface_at(o, feature, t);
+            if let (Feature::Face(_), Surface::Line { d, .. }) = (feature, spec.surface) {
+                let psi = k.sol.end.y[2];
+                spec.orient = if psi.cos() * d[0] + psi.sin() * d[1] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            if let (Feature::Circle, Surface::Circle { c, .. }) = (feature, spec.surface) {
+                let q = [k.sol.end.y[0] - c[0], k.sol.end.y[1] - c[1]];
+                let psi = k.sol.end.y[2];
+                spec.orient = if psi.cos() * -q[1] + psi.sin() * q[0] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            if let Feature::Vertex(_) = feature {
+                // Which side of the whisker the obstacle is on at the new vertex.
+                let inside = o.interior_point(t);
+                let psi = k.sol.end.y[2];
+                let rel = [
+                    inside[0] / self.l - k.sol.end.y[0],
+                    inside[1] / self.l - k.sol.end.y[1],
+                ];
+                spec.side = if -psi.sin() * rel[0] + psi.cos() * rel[1] >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            spec.mu = o.friction;
+            let warm = Unknowns {
+                sigma: if at == WhiskerPoint::Tip {
+                    self.sigma_tip
+                } else {
+                    k.sol.x.sigma.min(self.sigma_tip - 1e-9)
+                },
+                ..k.sol.x
+            };
+            let carried = self.carry_over(scene, st.obstacle, feature, &spec, t, &k, warm);
+            let solved = carried.map_or_else(
+                || self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm),
+                Ok,
+            );
+            // Off a face's end onto its corner, the corner holds the whisker only if the
+            // whisker's straight tip part turns away from the face it left; else it snaps off
+            // the edge (the paper's detachment at the far edge).
+            let left_face = match (e, st.feature) {
+                (EV_FACE_START | EV_FACE_END, Feature::Face(f)) => Some(f),
+                _ => None,
+            };
+            let solved = solved.and_then(|nk| match left_face {
+                Some(f) if self.tip_turns_into(scene, st.obstacle, feature, &nk, f) => {
+                    Err(StaticsError::Singular {
+                        contact: nk.spec,
+                        at: nk.sol.x,
+                    })
+                }
+                _ => Ok(nk),
+            });
+            if let Ok(nk) = solved {
+                if nk.spec.mu == 0.0 && spec.mu > 0.0 {
+                    self.flags |= flag::FRICTION_JAM;
+                }
+                if nk.sol.normal > 0.0
+                    && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip + 1e-9)
+                {
+                    self.switch_contact(scene, st.obstacle, feature, nk, u_old, ud_old, ev);
+                    return;
+                }
+            }
+        }
+        // Free.
+        if ev == event::ROLL || ev == event::SLIDE {
+            ev = event::SNAP;
+        }
+        self.release(scene, t, &u_old, &ud_old, ev);
+    }
+
+    pub(super) fn release(
+        &mut self,
+        scene: &Scene,
+        t: f64,
+        u_old: &QsProfile,
+        ud_old: &QsProfile,
+        ev: u32,
+    ) {
+        // After a detachment the whisker leaves the surface with zero force: it touches it at
+        // this instant without penetrating, so that obstacle waits until it is cleared.
+        let ignore = match (&self.phase, ev) {
+            (Phase::Contact(st), event::DETACH) => Some(st.obstacle),
+            _ => None,
+        };
+        self.released = match &self.phase {
+            Phase::Contact(st) => Some((
+                st.obstacle,
+                unknowns_of(&hermite(&st.a, &st.b, t).v),
+                st.b.sol.end.y[2],
+            )),
+            Phase::Free { .. } => None,
+        };
+        self.phase = Phase::Free {
+            next_check: t,
+            last_clear: t,
+            ignore,
+        };
+        self.second = false;
+        self.change_basis(
+            TipCondition::Free,
+            1.0 - self.sigma_tip,
+            &QsJump {
+                du: *u_old,
+                dv: *ud_old,
+            },
+        );
+        self.events |= ev;
+        // If the rest shape now penetrates something, contact is found at once (the search
+        // starts at t).
+        let _ = scene;
+    }
+
+    pub(super) fn fail(&mut self, scene: &Scene, t: f64, e: StaticsError) {
+        if self.diagnostics.len() < self.diagnostics.capacity() {
+            self.diagnostics.push(Diagnostic {
+                t,
+                error: Problem::Solve(e),
+            });
+        }
+        self.flags |= flag::SOLVE_FAILED;
+        let (u, ud) = match &self.phase {
+            Phase::Contact(st) => {
+                let ip = hermite(&st.a, &st.b, t);
+                (self.qs_profiles(&ip.v, &ip.d).0, self.knot_qs(&st.a).1)
+            }
+            Phase::Free { .. } => (QsProfile::default(), QsProfile::default()),
+        };
+        if matches!(self.phase, Phase::Contact(_)) {
+            self.release(scene, t, &u, &ud, event::SNAP);
+        } else {
+            // A failed first solve: stay free, but do not retry before the whisker moves on.
+            self.phase = Phase::Free {
+                next_check: t + self.params.dt,
+                last_clear: t,
+                ignore: None,
+            };
+        }
+    }
+}
