@@ -1,6 +1,9 @@
 //! The real-time loop allocates nothing in steady state: a counting global allocator watches
 //! every thread of the process (physics lanes, the CSV outlet thread) while the engine runs a
 //! 54-whisker array through contacts, slides and detachments, with commands arriving.
+//!
+//! A plain `main` (`harness = false` in Cargo.toml): libtest's harness allocates on its own
+//! thread when a test runs over 60 s, which the process-wide count would see.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -34,7 +37,11 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
+fn main() {
+    the_steady_state_loop_does_not_allocate();
+    println!("test the_steady_state_loop_does_not_allocate ... ok");
+}
+
 fn the_steady_state_loop_does_not_allocate() {
     let text = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nclock = \"fast\"\nthreads = 2\n\
         [array]\npreset = \"rat-both\"\n\
