@@ -79,7 +79,7 @@ impl WhiskerSim {
                         friction: Friction::Slide { dir },
                         ..template
                     };
-                    let Ok(k) = self.solve_knot(scene, obstacle, feature, &spec, t, warm) else {
+                    let Ok(k) = self.continue_knot(scene, obstacle, feature, &spec, t, warm) else {
                         continue;
                     };
                     let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;

@@ -82,7 +82,7 @@ impl WhiskerSim {
                 friction: Friction::Slide { dir },
                 ..k.spec
             };
-            match self.solve_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
+            match self.continue_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
                 Ok(nk) => {
                     x = nk.sol.x;
                     reached = Some(nk);
