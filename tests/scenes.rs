@@ -226,10 +226,10 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
 /// The default scene's first whisk, 0.1 s, without a failed solve. In the protraction the tips
 /// of R_D1 and R_C1 meet the wall at an angle where, sliding, the friction-leaned force turns
 /// along the whisker: the sliding branch's Jacobian is singular there without the equilibrium
-/// ending, and the tips stick and hold on. In the retraction R_B1, R_C2 and R_D2 lie stuck
-/// along the wall until their stuck branch ends, with no sliding equilibrium at the wall's μ: a
-/// frictional jam, they go on frictionless (flagged). Both used to release the whisker, which
-/// found nowhere to land and went through the wall.
+/// ending, and the tips stick and hold on. In the retraction (from 62.5 ms) R_B1, R_C2 and R_D2
+/// lie stuck along the wall until their stuck branch ends; R_C2 and R_D2 find no sliding
+/// equilibrium at the wall's μ: a frictional jam, they go on frictionless (flagged). Both used
+/// to release the whisker, which found nowhere to land and went through the wall.
 #[test]
 fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     use whisker_emu::model::simulation::flag;
@@ -249,7 +249,7 @@ fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
     let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
     let mut touched = [false; 2];
-    let mut jammed = false;
+    let mut jammed = [false; 2];
     while st.time() < 0.1 - 1e-9 {
         st.step();
         for (f, name) in st.frame().iter().zip(&names) {
@@ -262,9 +262,15 @@ fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
             for (i, n) in ["R_D1", "R_C1"].iter().enumerate() {
                 touched[i] |= name == n && f.phase != PhaseKind::Free && st.time() < 0.03;
             }
-            jammed |= name == &"R_B1" && f.flags & flag::FRICTION_JAM != 0;
+            for (i, n) in ["R_C2", "R_D2"].iter().enumerate() {
+                jammed[i] |= name == n && f.flags & flag::FRICTION_JAM != 0 && st.time() > 0.0625;
+            }
         }
     }
     assert_eq!(touched, [true, true]);
-    assert!(jammed, "R_B1's jam in the retraction");
+    assert_eq!(
+        jammed,
+        [true, true],
+        "the jams of R_C2 and R_D2 in the retraction"
+    );
 }

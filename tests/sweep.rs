@@ -261,6 +261,10 @@ struct SweepSummary {
     sliding: Vec<[f64; 2]>,
     /// When the contact leaves the face (at its far edge).
     off_face_at: f64,
+    /// κ_qs [1/m] 3 ms after the first contact (the whisker still nearly straight).
+    early_kappa_qs: f64,
+    /// κ_qs at the last rolling sample and the first sliding one, and the events of the latter.
+    onto_face: (f64, f64, u32),
     /// When the whisker is free again, and the events then.
     end_at: f64,
     end_event: u32,
@@ -289,6 +293,14 @@ fn summarize(s: &[(f64, WhiskerSample)]) -> SweepSummary {
         .iter()
         .rposition(|(_, x)| x.phase == PhaseKind::Sliding)
         .expect("a sliding phase");
+    let first_sliding = contact
+        .iter()
+        .position(|(_, x)| x.phase == PhaseKind::Sliding)
+        .expect("a sliding phase");
+    let early = contact
+        .iter()
+        .find(|(t, _)| *t >= s[c].0 + 3e-3 - 1e-9)
+        .expect("3 ms of contact");
     let eps = contact.iter().map(|(_, x)| x.contact_s);
     let kqs = contact.iter().map(|(_, x)| x.kappa_qs_per_m);
     SweepSummary {
@@ -305,6 +317,12 @@ fn summarize(s: &[(f64, WhiskerSample)]) -> SweepSummary {
             .map(|(_, x)| x.contact_point_m)
             .collect(),
         off_face_at: s[c + last_sliding + 1].0,
+        early_kappa_qs: early.1.kappa_qs_per_m,
+        onto_face: (
+            contact[first_sliding - 1].1.kappa_qs_per_m,
+            contact[first_sliding].1.kappa_qs_per_m,
+            contact[first_sliding].1.events,
+        ),
         end_at: s[end].0,
         end_event: s[end].1.events,
         peak_kappa_qs: kqs.clone().fold(0.0, f64::max),
@@ -329,6 +347,13 @@ fn the_papers_fig3_sweep() {
     assert_eq!(
         s.phases,
         [PhaseKind::Rolling, PhaseKind::Sliding, PhaseKind::Free]
+    );
+    // Onto the face by a snap, the quasi-static moment dropping (MODEL.md §6: ~2.3 → 1.6 /m).
+    let (before, after, events) = s.onto_face;
+    assert_ne!(events & event::SNAP, 0);
+    assert!(
+        after < 0.8 * before && after > 0.5 * before,
+        "κ_qs {before} → {after}"
     );
     assert!(
         s.eps_range.0 >= 0.079 && s.eps_range.1 <= 0.1501,
@@ -372,9 +397,15 @@ fn fig3_friction_delays_the_end_and_raises_the_moment() {
             p[0].peak_kappa_qs,
             p[1].peak_kappa_qs
         );
-        // The early, barely bent part of the sweep does not depend on friction (Fig 3B).
+        // The early, barely bent part of the sweep hardly depends on friction (Fig 3B): the
+        // curves collapse there, and fan out later.
         assert!((p[1].contact_at - p[0].contact_at).abs() < 1e-9);
+        let early = p[1].early_kappa_qs / p[0].early_kappa_qs - 1.0;
+        assert!((0.0..0.01).contains(&early), "early κ_qs +{early}");
     }
+    let spread = |f: fn(&SweepSummary) -> f64| f(&runs[3]) / f(&runs[0]) - 1.0;
+    assert!(spread(|r| r.early_kappa_qs) < 0.03);
+    assert!(spread(|r| r.peak_kappa_qs) > 0.2);
 }
 
 #[test]

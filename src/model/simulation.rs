@@ -268,9 +268,11 @@ pub mod flag {
     pub const SOLVE_FAILED: u32 = 4;
     /// ε lies outside the mode tables (clamped to them).
     pub const OUTSIDE_TABLE: u32 = 8;
-    /// A contact could not start with friction (a Painlevé-type jam: sliding with this μ would
-    /// need a pulling force, and the contact slips to first order so it cannot stick); it runs
-    /// frictionless.
+    /// Friction has no quasi-static answer (a Painlevé-type jam), so the contact runs
+    /// frictionless from this sample on, until its next transition. Either a contact could not
+    /// start with friction (sliding with this μ would need a pulling force, and the contact
+    /// slips to first order so it cannot stick), or a stuck contact's branch ended where no
+    /// sliding equilibrium exists at its μ.
     pub const FRICTION_JAM: u32 = 16;
     /// The flags a sample reports for its own step only (all of them): cleared after each.
     pub const TRANSIENT: u32 =
@@ -305,6 +307,10 @@ const FOLD_LEAD_STEPS: f64 = 2.0;
 /// that moves onto another surface element counts as carrying its equilibrium over (see
 /// `carry_over`); the event's location tolerance is far below it.
 const CARRY_OVER_TOL: f64 = 1e-3;
+
+/// Breakpoints (knots, events, kinks, first contacts) one physics step may hold; more means
+/// events re-firing at one instant (see `advance_by_breakpoints`).
+const MAX_BREAKPOINTS_PER_STEP: usize = 64;
 
 /// Steps of the friction-coefficient homotopy by which a stuck contact at the end of its branch
 /// reaches the sliding equilibrium it slips to (see `slip_through_fold`).
@@ -389,8 +395,9 @@ pub struct Diagnostic {
 /// What a [`Diagnostic`] reports.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Problem {
-    /// A static solve failed, with the state that caused it; the whisker was released.
-    #[error("{0}; the whisker was released")]
+    /// A static solve failed, with the state that caused it; the whisker was released (or, a
+    /// first contact, stays free).
+    #[error("{0}; the whisker was released or stays free")]
     Solve(StaticsError),
     /// Released while its rest shape penetrates an obstacle, the whisker found no equilibrium
     /// on it to land on; it is let through the obstacle until clear of it.
@@ -404,6 +411,13 @@ pub enum Problem {
         /// Base tangent angle [rad].
         base_angle_rad: f64,
     },
+    /// Events kept re-firing at one instant (more breakpoints in one physics step than any
+    /// contact needs); the whisker was released.
+    #[error(
+        "contact events kept re-firing at one instant (over {MAX_BREAKPOINTS_PER_STEP} in one \
+         physics step); the whisker was released"
+    )]
+    EventLoop,
 }
 
 /// Which feature of which obstacle is touched.
@@ -598,7 +612,7 @@ impl WhiskerSim {
         &self.setup
     }
 
-    /// Takes the diagnostics gathered so far (failed solves).
+    /// Takes the diagnostics gathered so far (failed solves, landings not found, event loops).
     pub fn take_diagnostics(&mut self, out: &mut Vec<Diagnostic>) {
         out.append(&mut self.diagnostics);
     }
@@ -1063,9 +1077,10 @@ impl WhiskerSim {
     #[inline(never)]
     fn advance_by_breakpoints(&mut self, scene: &Scene, t0: f64, t1: f64) {
         let mut t = t0;
-        let mut guard = 0;
-        while t < t1 && guard < 64 {
-            guard += 1;
+        for _ in 0..MAX_BREAKPOINTS_PER_STEP {
+            if t >= t1 {
+                return;
+            }
             let (tb, action) = self.next_breakpoint(scene, t, t1);
             self.advance_modal(scene, t, tb);
             t = tb;
@@ -1075,6 +1090,12 @@ impl WhiskerSim {
                 Action::Contact(o, touch) => self.begin_contact(scene, t, o, touch),
                 Action::Knot => self.advance_track(scene),
             }
+        }
+        if t < t1 {
+            // Events that keep re-firing at one instant: a contact the model cannot follow.
+            // Reported and released (it stays free until it moves on), and the step completed.
+            self.fail_with(scene, t, Problem::EventLoop);
+            self.advance_modal(scene, t, t1);
         }
     }
 

@@ -6,11 +6,20 @@ use super::*;
 
 impl WhiskerSim {
     /// The whisker was released while its rest shape penetrates `obstacle` (after a snap or a
-    /// slip-off): it lands on it. Each feature of the obstacle is a candidate. Its surface is
-    /// first moved (along its normal, or onto the whisker for a corner) to where it just touches
-    /// the rest shape, then brought back to its true place while the equilibrium on it is
-    /// continued. The candidate that needed the smallest move, whose equilibrium pushes (N > 0)
-    /// and does not pass through the obstacle elsewhere, is the landing.
+    /// slip-off): it lands on it.
+    ///
+    /// First from the equilibrium it was released from, if that was on this obstacle: solved
+    /// on the tip on each face (or the pole), and tangent to each face the way the whisker
+    /// pointed at its contact, friction sliding either way. The landing is the one closest to
+    /// it in base moment that pushes (N > 0), slips the way its friction assumes, does not pass
+    /// through the obstacle elsewhere and goes on past a look-ahead.
+    ///
+    /// Failing that, each feature is a candidate. Its surface is first moved (along its normal,
+    /// or onto the whisker for a corner) to where it just touches the rest shape, then brought
+    /// back to its true place while the equilibrium on it is continued. The candidate that
+    /// needed the smallest move, whose equilibrium pushes and does not pass through the
+    /// obstacle elsewhere, is the landing. With none, the whisker passes through until clear
+    /// (reported).
     pub(super) fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
         let o = &scene.obstacles[obstacle];
         let b = self.base_state(scene, t);
@@ -150,8 +159,15 @@ impl WhiskerSim {
         k: &Knot,
     ) -> bool {
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        self.continue_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x)
-            .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
+        self.continue_knot(
+            scene,
+            obstacle,
+            feature,
+            &k.spec,
+            ahead,
+            extrapolate(k, ahead),
+        )
+        .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
     }
 
     /// The translation [m] that brings `feature` onto the placed rest shape (`self.world`) when

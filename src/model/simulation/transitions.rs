@@ -73,28 +73,41 @@ impl WhiskerSim {
                 && in_range
                 && self.goes_on(scene, st.obstacle, st.feature, nk)
         };
-        let mut x = k.sol.x;
-        let mut reached = None;
-        for i in 0..=SLIP_HOMOTOPY_STEPS {
-            let f = i as f64 / SLIP_HOMOTOPY_STEPS as f64;
+        let solve_at = |f: f64, x: Unknowns| {
             let spec = ContactSpec {
                 mu: mu0 + (k.spec.mu - mu0) * f,
                 friction: Friction::Slide { dir },
                 ..k.spec
             };
-            match self.continue_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
-                Ok(nk) => {
-                    x = nk.sol.x;
-                    reached = Some(nk);
+            self.continue_knot(scene, st.obstacle, st.feature, &spec, k.t, x)
+        };
+        // μ' from mu0 to μ in SLIP_HOMOTOPY_STEPS equal steps, halved (three times in all at
+        // most) where a solve fails or lands across a fold (det J changes sign).
+        if let Ok(mut nk) = solve_at(0.0, k.sol.x) {
+            let sign = nk.sol.jac_det.signum();
+            let full = 1.0 / SLIP_HOMOTOPY_STEPS as f64;
+            let (mut done, mut step, mut halvings) = (0.0f64, full, 0);
+            let reached = loop {
+                if done >= 1.0 {
+                    break true;
                 }
-                Err(_) => {
-                    reached = None;
-                    break;
+                let next = (done + step).min(1.0);
+                match solve_at(next, nk.sol.x) {
+                    Ok(n2) if n2.sol.jac_det.signum() == sign => {
+                        nk = n2;
+                        done = next;
+                        step = full;
+                    }
+                    _ if halvings < 3 => {
+                        step *= 0.5;
+                        halvings += 1;
+                    }
+                    _ => break false,
                 }
+            };
+            if reached {
+                return admissible(&nk, dir).then_some((nk, false));
             }
-        }
-        if let Some(nk) = reached {
-            return admissible(&nk, dir).then_some((nk, false));
         }
         let spec = ContactSpec {
             mu: 0.0,
@@ -131,7 +144,14 @@ impl WhiskerSim {
             .ok()?;
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
         let k1 = self
-            .continue_knot(scene, st.obstacle, st.feature, &spec, ahead, nk.sol.x)
+            .continue_knot(
+                scene,
+                st.obstacle,
+                st.feature,
+                &spec,
+                ahead,
+                extrapolate(&nk, ahead),
+            )
             .ok()?;
         let holds = k1.sol.normal > 0.0
             && k1.sol.tangential.abs() < spec.mu * k1.sol.normal
@@ -151,7 +171,9 @@ impl WhiskerSim {
         f: usize,
     ) -> bool {
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        let Ok(k1) = self.continue_knot(scene, obstacle, feature, &k.spec, ahead, k.sol.x) else {
+        // No solution there either: the corner does not hold the whisker.
+        let warm = extrapolate(k, ahead);
+        let Ok(k1) = self.continue_knot(scene, obstacle, feature, &k.spec, ahead, warm) else {
             return true;
         };
         let (_, _, n, _) = scene.obstacles[obstacle].face(f, ahead);
@@ -247,6 +269,13 @@ impl WhiskerSim {
         if e == EV_FOLD {
             if let Some(nk) = self.stick_through_fold(scene, &st, &k) {
                 // Not the end of the equilibrium: the friction law changes (as EV_FRICTION).
+                // The shape goes on, its rates do not: the modes take the difference, so that
+                // U̇ stays continuous (with the velocity read before the singular point).
+                let (_, ud_new) = self.knot_qs(&nk);
+                self.add_velocity_jump(&QsJump {
+                    du: QsProfile::default(),
+                    dv: ud_old.combine(1.0, &ud_new, -1.0),
+                });
                 let mut ns = st;
                 ns.a = nk;
                 ns.b = nk;
@@ -404,11 +433,15 @@ impl WhiskerSim {
                 || self.solve_new_contact(scene, st.obstacle, feature, &spec, t, warm),
                 Ok,
             );
-            // Off a face's end onto its corner, the corner holds the whisker only if the
-            // whisker's straight tip part turns away from the face it left; else it snaps off
-            // the edge (the paper's detachment at the far edge).
+            // Off a face's end onto its corner with the straight tip part lying back over the
+            // face (it points along +d at the face's start, −d at its end), the corner holds
+            // the whisker only if that part turns away from the face; else it snaps off the
+            // edge (the paper's detachment at the far edge). A tip part overhanging past the
+            // corner bends over the edge, outside the (convex) obstacle: rolling, as at Fig 3's
+            // first corner.
             let left_face = match (e, st.feature) {
-                (EV_FACE_START | EV_FACE_END, Feature::Face(f)) => Some(f),
+                (EV_FACE_START, Feature::Face(f)) if k.spec.orient > 0.0 => Some(f),
+                (EV_FACE_END, Feature::Face(f)) if k.spec.orient < 0.0 => Some(f),
                 _ => None,
             };
             let solved = solved.and_then(|nk| match left_face {
@@ -482,11 +515,14 @@ impl WhiskerSim {
     }
 
     pub(super) fn fail(&mut self, scene: &Scene, t: f64, e: StaticsError) {
+        self.fail_with(scene, t, Problem::Solve(e));
+    }
+
+    /// Reports `problem`, flags the sample and releases the whisker (a failed first solve: it
+    /// stays free, and does not retry before it moves on).
+    pub(super) fn fail_with(&mut self, scene: &Scene, t: f64, problem: Problem) {
         if self.diagnostics.len() < self.diagnostics.capacity() {
-            self.diagnostics.push(Diagnostic {
-                t,
-                error: Problem::Solve(e),
-            });
+            self.diagnostics.push(Diagnostic { t, error: problem });
         }
         self.flags |= flag::SOLVE_FAILED;
         let (u, ud) = match &self.phase {
