@@ -2063,6 +2063,25 @@ fn slide_or_stick(k: &Knot, mu: f64) -> Friction {
     }
 }
 
+/// Sticking on the surface of `spec` at the contact point and material point of knot `k` (a
+/// contact on another element of the obstacle): the slip coordinate of `statics` there.
+fn stick_here(spec: &ContactSpec, k: &Knot) -> Friction {
+    let (y, sigma) = ([k.sol.end.y[0], k.sol.end.y[1]], k.sol.x.sigma);
+    let anchor = match spec.surface {
+        Surface::Point { .. } => -sigma,
+        Surface::Line { p, d, .. } => {
+            let lambda = (y[0] - p[0]) * d[0] + (y[1] - p[1]) * d[1];
+            if spec.at == WhiskerPoint::Interior {
+                lambda - spec.orient * sigma
+            } else {
+                lambda
+            }
+        }
+        Surface::Circle { c, .. } => (y[1] - c[1]).atan2(y[0] - c[0]),
+    };
+    Friction::Stick { anchor, sigma }
+}
+
 fn stick_anchor(k: &Knot) -> Friction {
     stick_anchor_for(k, &k.spec)
 }

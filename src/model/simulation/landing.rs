@@ -313,10 +313,11 @@ impl WhiskerSim {
             let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
             if k.sol.normal > 0.0
                 && consistent
-                && !self.deflected_penetrates(o, &k)
                 && found
                     .as_ref()
                     .is_none_or(|f| k.sol.x.m0.abs() < f.sol.x.m0.abs())
+                && !self.deflected_penetrates(o, &k)
+                && self.goes_on(scene, obstacle, feature, &k)
             {
                 found = Some(k);
             }

@@ -212,6 +212,18 @@ impl WhiskerSim {
                 .ok()
                 .filter(near);
         }
+        if matches!(from.spec.friction, Friction::Stick { .. }) {
+            // Stuck, it stays stuck where it is if its force stays inside the cone.
+            let s = ContactSpec {
+                friction: stick_here(spec, from),
+                ..*spec
+            };
+            if let Ok(k) = self.continue_knot(scene, obstacle, feature, &s, t, warm) {
+                if near(&k) && k.sol.tangential.abs() <= s.mu * k.sol.normal {
+                    return Some(k);
+                }
+            }
+        }
         let mut inconsistent = None;
         for dir in [1.0, -1.0] {
             let s = ContactSpec {
