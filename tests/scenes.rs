@@ -132,22 +132,27 @@ fn presets_mix_with_single_whiskers_and_are_overridden_by_name() {
     );
 }
 
-#[test]
-fn the_embedded_default_shows_contact_sliding_and_detachment_within_a_second() {
-    use whisker_emu::model::simulation::event;
+/// The embedded default configuration, built.
+fn default_scene() -> whisker_emu::scenario::Built {
     let s = Scenario::from_toml(
         whisker_emu::config::DEFAULT_TOML,
         whisker_emu::config::DEFAULT_ORIGIN,
     )
     .unwrap();
-    let b = build(
+    build(
         &s,
         &Origin {
             name: "default".into(),
             dir: ".".into(),
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn the_embedded_default_shows_contact_sliding_and_detachment_within_a_second() {
+    use whisker_emu::model::simulation::event;
+    let b = default_scene();
     assert_eq!(b.whiskers.len(), 27);
     let mut st = Stepper::with_lanes(&b, Stepper::mode_bank(&b).unwrap(), 2).unwrap();
     let (mut events, mut sliding, mut peak) = (0u32, false, 0.0f64);
@@ -233,19 +238,7 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
 #[test]
 fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     use whisker_emu::model::simulation::flag;
-    let s = Scenario::from_toml(
-        whisker_emu::config::DEFAULT_TOML,
-        whisker_emu::config::DEFAULT_ORIGIN,
-    )
-    .unwrap();
-    let b = build(
-        &s,
-        &Origin {
-            name: "default".into(),
-            dir: ".".into(),
-        },
-    )
-    .unwrap();
+    let b = default_scene();
     let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
     let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
     let mut touched = [false; 2];

@@ -883,6 +883,23 @@ impl WhiskerSim {
         )
     }
 
+    /// The shooting problem of knot `k`'s equilibrium, from the base to the contact (the tip
+    /// for a tip contact).
+    fn knot_shot(&self, k: &Knot) -> statics::shooting::Shot {
+        statics::shooting::Shot {
+            base: k.clamp.base,
+            angle: k.clamp.angle,
+            curvature: k.clamp.curvature,
+            m0: k.sol.x.m0,
+            force: k.sol.x.force,
+            sigma_end: if k.spec.at == WhiskerPoint::Tip {
+                self.sigma_tip
+            } else {
+                k.sol.x.sigma
+            },
+        }
+    }
+
     fn knot_qs(&self, k: &Knot) -> (QsProfile, QsProfile) {
         self.qs_profiles(&k.q, &k.qd)
     }

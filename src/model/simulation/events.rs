@@ -124,19 +124,8 @@ impl WhiskerSim {
         // stack: 24 geometric RK4 steps are ample to see an obstacle cross it.
         const STEPS: usize = 24;
         let l = self.l;
-        let sigma_end = if k.spec.at == WhiskerPoint::Tip {
-            self.sigma_tip
-        } else {
-            k.sol.x.sigma
-        };
-        let shot = statics::shooting::Shot {
-            base: k.clamp.base,
-            angle: k.clamp.angle,
-            curvature: k.clamp.curvature,
-            m0: k.sol.x.m0,
-            force: k.sol.x.force,
-            sigma_end,
-        };
+        let shot = self.knot_shot(k);
+        let sigma_end = shot.sigma_end;
         let mut pts = [[0.0; 2]; STEPS + 2];
         let mut n = 0;
         let end = statics::shooting::integrate_profile(&shot, STEPS, |_, y| {

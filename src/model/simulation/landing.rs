@@ -328,19 +328,8 @@ impl WhiskerSim {
     /// Whether the equilibrium of knot `k` passes through obstacle `o` away from the contact.
     pub(super) fn deflected_penetrates(&mut self, o: &Obstacle, k: &Knot) -> bool {
         let l = self.l;
-        let sigma_end = if k.spec.at == WhiskerPoint::Tip {
-            self.sigma_tip
-        } else {
-            k.sol.x.sigma
-        };
-        let shot = statics::shooting::Shot {
-            base: k.clamp.base,
-            angle: k.clamp.angle,
-            curvature: k.clamp.curvature,
-            m0: k.sol.x.m0,
-            force: k.sol.x.force,
-            sigma_end,
-        };
+        let shot = self.knot_shot(k);
+        let sigma_end = shot.sigma_end;
         self.deflected.clear();
         let buf = &mut self.deflected;
         let end = statics::shooting::integrate_profile(&shot, statics::RUNTIME_STEPS, |_, y| {

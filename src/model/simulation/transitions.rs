@@ -4,6 +4,20 @@
 use super::*;
 
 impl WhiskerSim {
+    /// The same contact goes on from knot `nk` under another friction law: its track restarts
+    /// there (no basis change, no history for the knot spacing).
+    fn restart_track(&mut self, scene: &Scene, st: ContactState, nk: Knot) {
+        self.phase = Phase::Contact(ContactState {
+            a: nk,
+            b: nk,
+            prev: None,
+            pending: None,
+            det_sign: nk.sol.jac_det.signum(),
+            ..st
+        });
+        self.schedule_next_knot(scene);
+    }
+
     /// Continues the contact on `feature` with knot `nk` after an event at which the
     /// quasi-static field was `(u_old, ud_old)`: basis change carrying (u, u̇), then the swap
     /// of the quasi-static field (its jump excites the modes).
@@ -288,14 +302,7 @@ impl WhiskerSim {
                     du: QsProfile::default(),
                     dv: ud_old.combine(1.0, &ud_new, -1.0),
                 });
-                let mut ns = st;
-                ns.a = nk;
-                ns.b = nk;
-                ns.prev = None;
-                ns.pending = None;
-                ns.det_sign = nk.sol.jac_det.signum();
-                self.phase = Phase::Contact(ns);
-                self.schedule_next_knot(scene);
+                self.restart_track(scene, st, nk);
                 return;
             }
         }
@@ -313,16 +320,7 @@ impl WhiskerSim {
                     },
                 };
                 match self.solve_knot(scene, st.obstacle, st.feature, &spec, t, k.sol.x) {
-                    Ok(nk) => {
-                        let mut ns = st;
-                        ns.a = nk;
-                        ns.b = nk;
-                        ns.prev = None;
-                        ns.pending = None;
-                        ns.det_sign = nk.sol.jac_det.signum();
-                        self.phase = Phase::Contact(ns);
-                        self.schedule_next_knot(scene);
-                    }
+                    Ok(nk) => self.restart_track(scene, st, nk),
                     // A friction change as the force vanishes is a detachment.
                     Err(_)
                         if k.sol.normal
