@@ -537,11 +537,15 @@ impl Probe<'_> {
     pub fn distance(&self) -> f64 {
         let o = self.obstacle;
         match &o.shape {
-            Shape::Wall { .. } => self
-                .world
-                .iter()
-                .map(|p| o.signed_distance(*p, self.t))
-                .fold(f64::INFINITY, f64::min),
+            // `signed_distance` point by point, with the wall's offset computed once (the
+            // same operations, so the same values).
+            Shape::Wall { point, normal } => {
+                let off = o.offset(self.t);
+                self.world
+                    .iter()
+                    .map(|p| dot(sub(sub(*p, off), *point), *normal))
+                    .fold(f64::INFINITY, f64::min)
+            }
             Shape::Circle { center, radius } => {
                 let c = add(*center, o.offset(self.t));
                 self.world
