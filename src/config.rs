@@ -104,6 +104,8 @@ pub struct SimulationConfig {
     pub modes: usize,
     /// Clock: realtime, fast or lockstep.
     pub clock: ClockKind,
+    /// How the realtime clock waits for a frame's deadline.
+    pub realtime_wait: RealtimeWait,
     /// Simulated duration [s]; absent = until stopped.
     pub duration_s: Option<f64>,
     /// Largest number of physics steps between two quasi-static solves in contact (the interval
@@ -126,6 +128,7 @@ impl Default for SimulationConfig {
             publish_rate_hz: 1_000,
             modes: 8,
             clock: ClockKind::Realtime,
+            realtime_wait: RealtimeWait::Sleep,
             duration_s: None,
             statics_interval_ticks: 200,
             drift_tolerance: 0.002,
@@ -145,6 +148,18 @@ pub enum ClockKind {
     Fast,
     /// Only on step commands.
     Lockstep,
+}
+
+/// How the `realtime` clock waits for a frame's deadline once its batch is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RealtimeWait {
+    /// Sleep until shortly before the deadline, then spin: light on the CPU.
+    #[default]
+    Sleep,
+    /// Spin all the way (one CPU held busy): no wake-up from sleep, whose delay on a virtual
+    /// machine or a loaded host can reach hundreds of µs.
+    Spin,
 }
 
 /// `[[whiskers]]`: one whisker, or an override of a preset whisker with the same name (then

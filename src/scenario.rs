@@ -36,6 +36,8 @@ pub struct Built {
     pub threads: usize,
     /// Clock.
     pub clock: crate::config::ClockKind,
+    /// How the realtime clock waits for deadlines.
+    pub realtime_wait: crate::config::RealtimeWait,
 }
 
 /// Where a configuration came from: its name in messages and the directory relative paths
@@ -303,6 +305,7 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         command_range,
         threads,
         clock: sim.clock,
+        realtime_wait: sim.realtime_wait,
     })
 }
 

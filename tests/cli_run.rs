@@ -159,12 +159,34 @@ fn run_says_what_it_publishes_and_finishes_a_set_duration() {
 }
 
 #[test]
+fn run_paced_by_spinning_says_so_and_finishes_a_set_duration() {
+    let out = bin()
+        .args([
+            "run",
+            "config/pole.toml",
+            "--duration",
+            "0.05",
+            "--set",
+            "simulation.clock=\"realtime\"",
+            "--set",
+            "simulation.realtime_wait=\"spin\"",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("pacing: spinning"), "{err}");
+    assert!(err.contains("done: 1000 ticks, 50 frames"), "{err}");
+}
+
+#[test]
 fn config_explain_documents_every_key() {
     let out = bin().args(["config", "explain"]).output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for key in [
         "simulation.physics_rate_hz",
+        "simulation.realtime_wait",
         "array.preset",
         "whiskers[].side",
         "whisking.phase_deg",

@@ -28,6 +28,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("whiskers not an array", "whiskers = 3\n".into(), vec!["whiskers"]),
         ("array for a scalar", with("length_mm = [1, 2]\n").replace("length_mm = 28.5\n", ""), vec!["whiskers[0].length_mm"]),
         ("bad clock", sim("clock = \"slow\""), vec!["simulation.clock", "realtime", "lockstep"]),
+        ("bad realtime wait", sim("realtime_wait = \"busy\""), vec!["simulation.realtime_wait", "sleep", "spin"]),
         // Rates and numerics.
         ("publish does not divide", sim("publish_rate_hz = 3000"), vec!["simulation.publish_rate_hz", "divide"]),
         ("publish above physics", sim("physics_rate_hz = 1000\npublish_rate_hz = 2000"), vec!["simulation.publish_rate_hz"]),

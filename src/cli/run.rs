@@ -12,7 +12,7 @@ use clap::Args;
 
 use super::load::load;
 use super::{status, Failure};
-use whisker_emu::config::ClockKind;
+use whisker_emu::config::{ClockKind, RealtimeWait};
 use whisker_emu::engine::run::{Engine, RunReport, DEFAULT_QUEUE_DEPTH};
 use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::outlets::csv::CsvOutlet;
@@ -91,8 +91,9 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     let bank = Stepper::mode_bank(b).map_err(Failure::runtime)?;
     let stepper = Stepper::with_lanes(b, bank, b.threads).map_err(Failure::runtime)?;
     let lanes = stepper.lanes();
-    let mut engine =
-        Engine::new(stepper, b.clock, duration, b.physics_rate_hz).with_stop_flag(stop);
+    let mut engine = Engine::new(stepper, b.clock, duration, b.physics_rate_hz)
+        .with_stop_flag(stop)
+        .with_realtime_wait(b.realtime_wait);
     let info = RunInfo {
         whiskers: b.whiskers.iter().map(|w| w.name.clone()).collect(),
         physics_rate_hz: b.physics_rate_hz,
@@ -136,6 +137,11 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         b.clock,
         duration.map_or("until stopped (Ctrl-C)".to_string(), |d| format!("for {d} s")),
     );
+    if b.clock == ClockKind::Realtime && b.realtime_wait == RealtimeWait::Spin {
+        eprintln!(
+            "  pacing: spinning up to each deadline (simulation.realtime_wait = \"spin\"): one CPU stays busy"
+        );
+    }
     for d in engine.outlet_descriptions() {
         eprintln!("  publishing: {d}");
     }

@@ -2,11 +2,13 @@
 //!
 //! The physics steps between two published frames run back to back; then the loop waits for
 //! the frame's deadline (`start + simulated time`) — it sleeps until shortly before it and
-//! spins the rest — and publishes. Lateness (publication − deadline) goes into a histogram with
+//! spins the rest, or spins all the way (`simulation.realtime_wait = "spin"`) — and publishes. Lateness (publication − deadline) goes into a histogram with
 //! 1 µs bins; a batch whose computation ends after its deadline is an overrun. Nothing is
 //! absorbed silently: lateness is never re-based, except across a pause.
 
 use std::time::{Duration, Instant};
+
+use crate::config::RealtimeWait;
 
 /// Sleep until this long before a deadline, then spin.
 const SPIN_MARGIN: Duration = Duration::from_micros(200);
@@ -81,16 +83,19 @@ pub struct Pacer {
     pub lateness: LatenessHistogram,
     /// Batches whose computation ended after their deadline.
     pub overruns: u64,
+    /// Sleep before spinning, or spin only.
+    wait: RealtimeWait,
 }
 
 impl Pacer {
-    /// Simulated time `sim_ns` is now.
-    pub fn new(sim_ns: u64) -> Self {
+    /// Simulated time `sim_ns` is now; deadlines are waited for as `wait` says.
+    pub fn new(sim_ns: u64, wait: RealtimeWait) -> Self {
         Self {
             start: Instant::now(),
             sim_ref_ns: sim_ns,
             lateness: LatenessHistogram::default(),
             overruns: 0,
+            wait,
         }
     }
 
@@ -113,7 +118,7 @@ impl Pacer {
         if now > deadline {
             self.overruns += 1;
         } else {
-            if deadline - now > SPIN_MARGIN {
+            if self.wait == RealtimeWait::Sleep && deadline - now > SPIN_MARGIN {
                 std::thread::sleep(deadline - now - SPIN_MARGIN);
             }
             while Instant::now() < deadline {
@@ -131,6 +136,20 @@ impl Pacer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Either way of waiting publishes at or after the deadline, never before.
+    #[test]
+    fn never_publishes_before_the_deadline() {
+        for wait in [RealtimeWait::Sleep, RealtimeWait::Spin] {
+            let mut p = Pacer::new(0, wait);
+            for k in 1..=5u64 {
+                let sim_ns = k * 300_000;
+                p.wait(sim_ns);
+                assert!(Instant::now() >= p.deadline(sim_ns), "{wait:?}, frame {k}");
+            }
+            assert_eq!(p.lateness.count(), 5);
+        }
+    }
 
     #[test]
     fn quantiles_of_a_known_distribution() {

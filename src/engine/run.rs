@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime};
 
-use crate::config::ClockKind;
+use crate::config::{ClockKind, RealtimeWait};
 use crate::engine::clock::{LatenessHistogram, Pacer};
 use crate::engine::command::{
     AppliedCommand, Command, CommandInbox, CommandSender, Refusal, MAX_PER_BATCH,
@@ -99,6 +99,8 @@ pub struct Engine {
     paused: bool,
     step_budget: u64,
     pacer: Option<Pacer>,
+    /// How the realtime clock waits for deadlines.
+    wait: RealtimeWait,
     started: Option<Instant>,
     frames: u64,
 }
@@ -136,6 +138,7 @@ impl Engine {
             paused: false,
             step_budget: 0,
             pacer: None,
+            wait: RealtimeWait::Sleep,
             started: None,
             frames: 0,
         }
@@ -176,6 +179,12 @@ impl Engine {
     /// engine existed).
     pub fn with_stop_flag(mut self, stop: Arc<AtomicBool>) -> Self {
         self.stop = stop;
+        self
+    }
+
+    /// How the realtime clock waits for each frame's deadline (default: sleep, then spin).
+    pub fn with_realtime_wait(mut self, wait: RealtimeWait) -> Self {
+        self.wait = wait;
         self
     }
 
@@ -291,7 +300,7 @@ impl Engine {
             let now = self.sim_ns(self.stepper.tick());
             match &mut self.pacer {
                 Some(p) => p.rebase(now),
-                None => self.pacer = Some(Pacer::new(now)),
+                None => self.pacer = Some(Pacer::new(now, self.wait)),
             }
         }
         let end = match (end_tick, self.end_tick) {
