@@ -4,6 +4,12 @@
 
 use super::*;
 
+/// Solves a homotopy from the touching surface may take per friction direction. A successful one
+/// takes 6 to ~20 (steps of 1/16 of the move growing to 1/4, halved where Newton fails); one
+/// that creeps toward the end of its branch would otherwise take hundreds, ~1 ms each time the
+/// landing repeats.
+const MAX_HOMOTOPY_SOLVES: usize = 32;
+
 impl WhiskerSim {
     /// The whisker was released while its rest shape penetrates `obstacle` (after a snap or a
     /// slip-off): it lands on it.
@@ -282,7 +288,10 @@ impl WhiskerSim {
             };
             let (mut done, mut step) = (0.0f64, 1.0 / 16.0);
             let mut ok = true;
-            while done < 1.0 {
+            for _ in 0..MAX_HOMOTOPY_SOLVES {
+                if done >= 1.0 {
+                    break;
+                }
                 let next = (done + step).min(1.0);
                 let k = 1.0 - next;
                 spec.surface =
@@ -300,7 +309,7 @@ impl WhiskerSim {
                     Err(_) => step *= 0.5,
                 }
             }
-            if !ok {
+            if !ok || done < 1.0 {
                 continue;
             }
             let spec = ContactSpec {
