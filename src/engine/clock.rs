@@ -2,9 +2,10 @@
 //!
 //! The physics steps between two published frames run back to back; then the loop waits for
 //! the frame's deadline (`start + simulated time`) — it sleeps until shortly before it and
-//! spins the rest, or spins all the way (`simulation.realtime_wait = "spin"`) — and publishes. Lateness (publication − deadline) goes into a histogram with
-//! 1 µs bins; a batch whose computation ends after its deadline is an overrun. Nothing is
-//! absorbed silently: lateness is never re-based, except across a pause.
+//! spins the rest, or spins all the way (`simulation.realtime_wait = "spin"`) — and publishes.
+//! Lateness (publication − deadline) goes into a histogram with 1 µs bins; a batch whose
+//! computation ends after its deadline is an overrun. Nothing is absorbed silently: lateness is
+//! never re-based, except across a pause.
 
 use std::time::{Duration, Instant};
 

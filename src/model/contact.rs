@@ -22,7 +22,7 @@ fn sub(a: V2, b: V2) -> V2 {
     [a[0] - b[0], a[1] - b[1]]
 }
 #[inline]
-fn add(a: V2, b: V2) -> V2 {
+pub(crate) fn add(a: V2, b: V2) -> V2 {
     [a[0] + b[0], a[1] + b[1]]
 }
 #[inline]
@@ -244,7 +244,7 @@ impl Obstacle {
         let q = sub(p, self.offset(t));
         match &self.shape {
             Shape::Circle { center, radius } => norm(sub(q, *center)) - radius,
-            Shape::Wall { point, normal } => dot(sub(q, *point), *normal),
+            Shape::Wall { point, normal } => wall_gap(q, *point, *normal),
             Shape::Polygon { vertices } => {
                 let n = vertices.len();
                 let mut inside = true;
@@ -403,6 +403,13 @@ impl RestPolyline {
     }
 }
 
+/// Signed distance of `q` (in the wall's own frame, its motion taken out) to the wall through
+/// `point` with outward unit `normal`: negative inside.
+#[inline]
+fn wall_gap(q: V2, point: V2, normal: V2) -> f64 {
+    dot(sub(q, point), normal)
+}
+
 /// Squared distance from point `p` to the segment `a`–`b`.
 #[inline]
 pub fn point_segment_dist2(p: V2, a: V2, b: V2) -> f64 {
@@ -537,13 +544,12 @@ impl Probe<'_> {
     pub fn distance(&self) -> f64 {
         let o = self.obstacle;
         match &o.shape {
-            // `signed_distance` point by point, with the wall's offset computed once (the
-            // same operations, so the same values).
+            // `signed_distance` point by point, with the wall's offset computed once.
             Shape::Wall { point, normal } => {
                 let off = o.offset(self.t);
                 self.world
                     .iter()
-                    .map(|p| dot(sub(sub(*p, off), *point), *normal))
+                    .map(|p| wall_gap(sub(*p, off), *point, *normal))
                     .fold(f64::INFINITY, f64::min)
             }
             Shape::Circle { center, radius } => {

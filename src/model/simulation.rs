@@ -31,7 +31,7 @@ mod transitions;
 
 use std::sync::Arc;
 
-use crate::model::contact::{Obstacle, Probe, RestPolyline, Shape, Touch, V2};
+use crate::model::contact::{add, Obstacle, Probe, RestPolyline, Shape, Touch, V2};
 use crate::model::drive::{BaseMotion, Drive, DriveState};
 use crate::model::dynamics::profile::QsProfile;
 use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump, TupleGrid};
@@ -785,10 +785,7 @@ impl WhiskerSim {
             }
             Feature::Circle | Feature::TipCircle => match &obstacle.shape {
                 Shape::Circle { center, radius } => {
-                    let c = [
-                        center[0] + obstacle.velocity[0] * t,
-                        center[1] + obstacle.velocity[1] * t,
-                    ];
+                    let c = add(*center, obstacle.offset(t));
                     Surface::Circle {
                         c: [c[0] / l, c[1] / l],
                         r: radius / l,

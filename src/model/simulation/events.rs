@@ -47,10 +47,7 @@ impl WhiskerSim {
             }
             Feature::TipCircle => {
                 if let Shape::Circle { center, .. } = &o.shape {
-                    let c = [
-                        center[0] + o.velocity[0] * k.t,
-                        center[1] + o.velocity[1] * k.t,
-                    ];
+                    let c = add(*center, o.offset(k.t));
                     let r = [rc[0] - c[0], rc[1] - c[1]];
                     let len = r[0].hypot(r[1]);
                     g[EV_FLATTEN] = -(tc[0] * r[0] + tc[1] * r[1]) / len;

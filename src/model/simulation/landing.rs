@@ -197,7 +197,7 @@ impl WhiskerSim {
             }
             Feature::TipCircle => match &o.shape {
                 Shape::Circle { center, radius } => {
-                    let c = [center[0] + o.velocity[0] * t, center[1] + o.velocity[1] * t];
+                    let c = add(*center, o.offset(t));
                     let q = [tip[0] - c[0], tip[1] - c[1]];
                     let dist = q[0].hypot(q[1]);
                     (dist < *radius && dist > 0.0).then(|| {
@@ -221,7 +221,7 @@ impl WhiskerSim {
             }
             Feature::Circle => match &o.shape {
                 Shape::Circle { center, radius } => {
-                    let c = [center[0] + o.velocity[0] * t, center[1] + o.velocity[1] * t];
+                    let c = add(*center, o.offset(t));
                     let (g, arc, foot) = self.closest_on_rest(c)?;
                     (g < *radius && g > 0.0).then(|| {
                         let k = (g - radius) / g;
