@@ -316,6 +316,14 @@ const MAX_BREAKPOINTS_PER_STEP: usize = 64;
 /// reaches the sliding equilibrium it slips to (see `slip_through_fold`).
 const SLIP_HOMOTOPY_STEPS: usize = 4;
 
+/// Friction transitions this close in time [s] fall at one instant (event locations differ by
+/// round-off, ~1e-10 s at most; a physics step is 50 µs at 20 kHz).
+const FRICTION_INSTANT_S: f64 = 1e-9;
+
+/// How close to the tip (reduced arc length, 3 µm on a 3 cm whisker) a tangent contact's
+/// branch may end for the whisker to roll onto its tip rather than snap (see `transition`).
+const TIP_FOLD_TOL: f64 = 1e-4;
+
 /// Deflection angle above which [`flag::LARGE_DEFLECTION`] is raised [rad] (the paper's
 /// criterion for the small-angle dynamics, Results: "deflection angle smaller than 0.5").
 pub const LARGE_DEFLECTION_RAD: f64 = 0.5;
@@ -418,6 +426,14 @@ pub enum Problem {
          physics step); the whisker was released"
     )]
     EventLoop,
+    /// Friction flipped between sticking and sliding at one instant with neither consistent,
+    /// and the frictionless contact could not be continued from it; the whisker was released
+    /// and passes through the obstacle until clear.
+    #[error(
+        "friction flipped between sticking and sliding at one instant and no frictionless \
+         equilibrium continues it; the whisker was released and passes through until clear"
+    )]
+    FrictionChatter,
 }
 
 /// Which feature of which obstacle is touched.
@@ -515,6 +531,9 @@ pub struct WhiskerSim {
     flags: u32,
     events: u32,
     diagnostics: Vec<Diagnostic>,
+    /// Time [s] of the last friction transition and how many fell at that instant (see
+    /// `friction_chatters`).
+    friction_switches: (f64, u8),
     t_now: f64,
     started: bool,
     second: bool,
@@ -588,6 +607,7 @@ impl WhiskerSim {
             flags: 0,
             events: 0,
             diagnostics: Vec::with_capacity(16),
+            friction_switches: (f64::NAN, 0),
             t_now: 0.0,
             started: false,
             second: false,
@@ -1326,6 +1346,7 @@ impl WhiskerSim {
         self.released = None;
         self.second = false;
         self.node = None;
+        self.friction_switches = (f64::NAN, 0);
         self.set_free_basis();
         for i in 0..self.state.q.len() {
             self.state.q[i] = 0.0;
@@ -1596,7 +1617,6 @@ impl WhiskerSim {
         let rest_end =
             statics::shooting::integrate_profile(&shot, statics::RUNTIME_STEPS, |_, _| {});
         let psi = rest_end[2];
-        let tc = [psi.cos(), psi.sin()];
         let nc = [-psi.sin(), psi.cos()];
         let inside = o.interior_point(t);
         let rel = [
@@ -1608,14 +1628,6 @@ impl WhiskerSim {
         } else {
             -1.0
         };
-        let orient = match surface {
-            Surface::Line { d, .. } => (tc[0] * d[0] + tc[1] * d[1]).signum(),
-            Surface::Circle { c, .. } => {
-                let q = [rest_end[0] - c[0], rest_end[1] - c[1]];
-                (tc[0] * -q[1] + tc[1] * q[0]).signum()
-            }
-            Surface::Point { .. } => 1.0,
-        };
         let at = match feature {
             Feature::TipFace(_) | Feature::TipCircle => WhiskerPoint::Tip,
             _ => WhiskerPoint::Interior,
@@ -1626,7 +1638,7 @@ impl WhiskerSim {
             mu: o.friction,
             friction: Friction::Slide { dir: 1.0 },
             side,
-            orient: if orient == 0.0 { 1.0 } else { orient },
+            orient: orient_along(&surface, &rest_end),
         }
     }
 
@@ -2021,6 +2033,22 @@ fn copy_basis(src: &ModeBasis, dst: &mut ModeBasis) {
 }
 
 /// A surface moved by `v` (reduced).
+/// Which way along `surface` a whisker at `y = (x, y, ψ, …)` (reduced) points: +1 along a
+/// line's direction or counter-clockwise about a circle, −1 the other way (1 for a point).
+fn orient_along(surface: &Surface, y: &[f64; 4]) -> f64 {
+    let tc = [y[2].cos(), y[2].sin()];
+    let along = match *surface {
+        Surface::Line { d, .. } => tc[0] * d[0] + tc[1] * d[1],
+        Surface::Circle { c, .. } => tc[0] * -(y[1] - c[1]) + tc[1] * (y[0] - c[0]),
+        Surface::Point { .. } => 1.0,
+    };
+    if along >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
 fn translated(s: Surface, v: V2) -> Surface {
     match s {
         Surface::Point { p } => Surface::Point {

@@ -10,6 +10,41 @@ use super::*;
 /// landing repeats.
 const MAX_HOMOTOPY_SOLVES: usize = 32;
 
+/// Precision (fraction of the move) to which a homotopy locates a tip coming to lie along the
+/// surface before it goes on as a tangent contact.
+const FLATTEN_STEP: f64 = 1.0 / 64.0;
+
+/// Whether the tip of equilibrium `sol` on `spec` has turned past lying along its surface (its
+/// tangent points out of the obstacle: the `EV_FLATTEN` function of the track is negative).
+pub(super) fn tip_past_flat(spec: &ContactSpec, sol: &Solution) -> bool {
+    let y = &sol.end.y;
+    let tc = [y[2].cos(), y[2].sin()];
+    let g = match spec.surface {
+        statics::Surface::Line { n, .. } => -(tc[0] * n[0] + tc[1] * n[1]),
+        statics::Surface::Circle { c, .. } => {
+            let r = [y[0] - c[0], y[1] - c[1]];
+            -(tc[0] * r[0] + tc[1] * r[1])
+        }
+        statics::Surface::Point { .. } => return false,
+    };
+    g < 0.0
+}
+
+/// Whether the point at `lam` along a face of length `l` lies on it (a wall's face has no
+/// ends).
+fn on_face(lam: f64, l: f64) -> bool {
+    l.is_infinite() || (0.0..=l).contains(&lam)
+}
+
+/// The tangent contact a tip contact on `feature` becomes when the tip lies along it.
+fn flattened(feature: Feature) -> Option<Feature> {
+    match feature {
+        Feature::TipFace(f) => Some(Feature::Face(f)),
+        Feature::TipCircle => Some(Feature::Circle),
+        _ => None,
+    }
+}
+
 impl WhiskerSim {
     /// The whisker was released while its rest shape penetrates `obstacle` (after a snap or a
     /// slip-off): it lands on it.
@@ -18,28 +53,33 @@ impl WhiskerSim {
     /// on the tip on each face (or the pole), and tangent to each face the way the whisker
     /// pointed at its contact, friction sliding either way. The landing is the one closest to
     /// it in base moment that pushes (N > 0), slips the way its friction assumes, does not pass
-    /// through the obstacle elsewhere and goes on past a look-ahead.
+    /// through the obstacle elsewhere and goes on past a look-ahead. Where neither sliding
+    /// direction of a candidate is consistent, it sticks (see [`Self::stuck_landing`]).
     ///
-    /// Failing that, each feature is a candidate. Its surface is first moved (along its normal,
-    /// or onto the whisker for a corner) to where it just touches the rest shape, then brought
-    /// back to its true place while the equilibrium on it is continued. The candidate that
-    /// needed the smallest move, whose equilibrium pushes and does not pass through the
-    /// obstacle elsewhere, is the landing. With none, the whisker passes through until clear
-    /// (reported).
+    /// Failing that, each feature is a candidate: the tip on a face or the pole, a corner, the
+    /// whisker tangent to a face at its rest shape's deepest point past it, the pole along
+    /// the whisker. Its surface is first moved (along its normal, or onto the whisker for a
+    /// corner) to where it just touches the rest shape, then brought back to its true place
+    /// while the equilibrium on it is continued (a tip that comes to lie along the surface on
+    /// the way goes on as a tangent contact). The candidate that needed the smallest move,
+    /// whose equilibrium pushes and does not pass through the obstacle elsewhere, is the
+    /// landing. With none, the whisker passes through until clear (reported).
     pub(super) fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
         let o = &scene.obstacles[obstacle];
         let b = self.base_state(scene, t);
         self.rest.placed(b.position, b.angle, &mut self.world);
-        let mut features = [None; 34];
+        let mut features = [None; 48];
         match &o.shape {
             Shape::Polygon { vertices } => {
                 for i in 0..vertices.len().min(16) {
-                    features[2 * i] = Some(Feature::TipFace(i));
-                    features[2 * i + 1] = Some(Feature::Vertex(i));
+                    features[3 * i] = Some(Feature::TipFace(i));
+                    features[3 * i + 1] = Some(Feature::Vertex(i));
+                    features[3 * i + 2] = Some(Feature::Face(i));
                 }
             }
             Shape::Wall { .. } => {
                 features[0] = Some(Feature::TipFace(0));
+                features[1] = Some(Feature::Face(0));
             }
             Shape::Circle { .. } => {
                 features[0] = Some(Feature::TipCircle);
@@ -88,8 +128,11 @@ impl WhiskerSim {
                 }
                 let warm = Unknowns { sigma, ..x0 };
                 // Straight from the released equilibrium, with friction sliding either way (the
-                // frictionless branch through this state may be a different one).
-                for dir in [1.0, -1.0] {
+                // frictionless branch through this state may be a different one); sticking if
+                // neither way slips as its friction assumes.
+                let mut slides: [Option<Knot>; 2] = [None, None];
+                let mut inconsistent: [Option<Knot>; 2] = [None, None];
+                for (i, dir) in [1.0, -1.0].into_iter().enumerate() {
                     let spec = ContactSpec {
                         friction: Friction::Slide { dir },
                         ..template
@@ -97,11 +140,25 @@ impl WhiskerSim {
                     let Ok(k) = self.continue_knot(scene, obstacle, feature, &spec, t, warm) else {
                         continue;
                     };
-                    let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
+                    if k.sol.normal <= 0.0 {
+                        continue;
+                    }
+                    if spec.mu == 0.0 || k.rates.slip * dir >= 0.0 {
+                        slides[i] = Some(k);
+                    } else {
+                        inconsistent[i] = Some(k);
+                    }
+                }
+                if slides.iter().all(Option::is_none) {
+                    for (slot, k) in slides.iter_mut().zip(&inconsistent) {
+                        *slot = k
+                            .as_ref()
+                            .and_then(|k| self.stuck_landing(scene, obstacle, feature, k));
+                    }
+                }
+                for k in slides.into_iter().flatten() {
                     let dist = (k.sol.x.m0 - x0.m0).abs();
-                    if k.sol.normal > 0.0
-                        && consistent
-                        && pick.as_ref().is_none_or(|(d, _, _)| dist < *d)
+                    if pick.as_ref().is_none_or(|(d, _, _)| dist < *d)
                         && !self.deflected_penetrates(o, &k)
                         && self.goes_on(scene, obstacle, feature, &k)
                     {
@@ -124,7 +181,9 @@ impl WhiskerSim {
             if best.as_ref().is_some_and(|(d, _, _)| size >= *d) {
                 continue;
             }
-            if let Some(k) = self.continue_from_shift(scene, obstacle, feature, &b, t, shift, arc) {
+            if let Some((feature, k)) =
+                self.continue_from_shift(scene, obstacle, feature, &b, t, shift, arc)
+            {
                 best = Some((size, feature, k));
             }
         }
@@ -193,7 +252,7 @@ impl WhiskerSim {
                 let (a, d, n, l) = o.face(f, t);
                 let lam = (tip[0] - a[0]) * d[0] + (tip[1] - a[1]) * d[1];
                 let gap = (tip[0] - a[0]) * n[0] + (tip[1] - a[1]) * n[1];
-                (gap < 0.0 && (0.0..=l).contains(&lam)).then_some(([gap * n[0], gap * n[1]], len))
+                (gap < 0.0 && on_face(lam, l)).then_some(([gap * n[0], gap * n[1]], len))
             }
             Feature::TipCircle => match &o.shape {
                 Shape::Circle { center, radius } => {
@@ -231,7 +290,27 @@ impl WhiskerSim {
                 }
                 _ => None,
             },
-            Feature::Face(_) => None,
+            Feature::Face(f) => {
+                // The rest shape's deepest point past the face, if it is interior to both and
+                // a local minimum of the gap (there the rest shape is tangent to the face's
+                // line; a tip deepest is `TipFace`'s, an end of the face's extent no tangency).
+                let (a, d, n, l) = o.face(f, t);
+                let gap = |p: &V2| (p[0] - a[0]) * n[0] + (p[1] - a[1]) * n[1];
+                let (mut deepest, mut at) = (0.0, None);
+                for (k, p) in w.iter().enumerate() {
+                    let lam = (p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1];
+                    if gap(p) < deepest && on_face(lam, l) {
+                        (deepest, at) = (gap(p), Some(k));
+                    }
+                }
+                let k = at?;
+                let tangent = k > 0
+                    && k + 1 < w.len()
+                    && gap(&w[k - 1]) >= deepest
+                    && gap(&w[k + 1]) >= deepest
+                    && o.signed_distance(w[k], t) < 0.0;
+                tangent.then_some(([deepest * n[0], deepest * n[1]], self.rest.arc[k]))
+            }
         }
     }
 
@@ -256,7 +335,10 @@ impl WhiskerSim {
     }
 
     /// Continues the equilibrium on `feature` while its surface moves from `shift` (touching
-    /// the rest shape) back to its place; the final knot if admissible.
+    /// the rest shape) back to its place; the final knot, with the feature it ended on, if
+    /// admissible. A tip pushed along the way until it lies along the surface goes on as a
+    /// tangent contact (as `EV_FLATTEN` does on the track): past that point the tip-on-surface
+    /// equilibrium curls its tip back through the obstacle.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn continue_from_shift(
         &mut self,
@@ -267,45 +349,80 @@ impl WhiskerSim {
         t: f64,
         shift: V2,
         arc: f64,
-    ) -> Option<Knot> {
+    ) -> Option<(Feature, Knot)> {
         let o = &scene.obstacles[obstacle];
         let clamp = self.clamp_at(b);
         let sigma0 = (arc / self.l).min(self.sigma_tip);
         let template = self.contact_template(o, feature, t, &clamp, sigma0);
         let true_surface = template.surface;
+        let shift = [shift[0] / self.l, shift[1] / self.l];
+        // The surface a fraction `f` of the way back from touching the rest shape.
+        let surface_at =
+            |f: f64| translated(true_surface, [(1.0 - f) * shift[0], (1.0 - f) * shift[1]]);
         // With friction along the way (its lateral force picks the side a pushed tip bends to,
         // where a frictionless push along the whisker would meet a buckling point), either way.
-        let mut found: Option<Knot> = None;
-        for dir in [1.0, -1.0] {
+        let mut found: Option<(Feature, Knot)> = None;
+        let (mut inconsistent, mut any_consistent) = ([None, None], false);
+        for (i, dir) in [1.0, -1.0].into_iter().enumerate() {
             let mut spec = ContactSpec {
                 friction: Friction::Slide { dir },
                 ..template
             };
+            let mut feat = feature;
             let mut x = Unknowns {
                 m0: 0.0,
                 force: [0.0, 0.0],
                 sigma: sigma0,
             };
             let (mut done, mut step) = (0.0f64, 1.0 / 16.0);
-            let mut ok = true;
-            for _ in 0..MAX_HOMOTOPY_SOLVES {
-                if done >= 1.0 {
-                    break;
+            // Where (and how) the tip was first found turned past lying along the surface: the
+            // far end of the bracket the flat point is bisected in.
+            let mut past_flat: Option<(f64, Solution)> = None;
+            let (mut solves, mut ok) = (0, true);
+            while ok && done < 1.0 && solves < MAX_HOMOTOPY_SOLVES {
+                solves += 1;
+                if let Some((hi, sol)) = past_flat.filter(|(hi, _)| hi - done <= FLATTEN_STEP) {
+                    // Lying along the surface: a tangent contact from here on.
+                    let Some(flat) = flattened(feat) else {
+                        ok = false;
+                        break;
+                    };
+                    let surface = surface_at(hi);
+                    let tangent = ContactSpec {
+                        surface,
+                        at: WhiskerPoint::Interior,
+                        orient: orient_along(&surface, &sol.end.y),
+                        ..spec
+                    };
+                    let warm = Unknowns {
+                        sigma: self.sigma_tip - 1e-9,
+                        ..sol.x
+                    };
+                    match statics::solve_runtime(&clamp, &tangent, warm) {
+                        Ok(sol) => {
+                            (feat, spec, x, done) = (flat, tangent, sol.x, hi);
+                            past_flat = None;
+                        }
+                        Err(_) => ok = false,
+                    }
+                    continue;
                 }
                 let next = (done + step).min(1.0);
-                let k = 1.0 - next;
-                spec.surface =
-                    translated(true_surface, [k * shift[0] / self.l, k * shift[1] / self.l]);
+                spec.surface = surface_at(next);
                 match statics::solve_runtime(&clamp, &spec, x) {
+                    Ok(sol) if spec.at == WhiskerPoint::Tip && tip_past_flat(&spec, &sol) => {
+                        past_flat = Some((next, sol));
+                        step = 0.5 * (next - done);
+                    }
                     Ok(sol) => {
                         x = sol.x;
                         done = next;
-                        step = (step * 1.5).min(0.25);
+                        step = match past_flat {
+                            Some((hi, _)) => 0.5 * (hi - done),
+                            None => (step * 1.5).min(0.25),
+                        };
                     }
-                    Err(_) if step < 1e-4 => {
-                        ok = false;
-                        break;
-                    }
+                    Err(_) if step < 1e-4 => ok = false,
                     Err(_) => step *= 0.5,
                 }
             }
@@ -316,22 +433,75 @@ impl WhiskerSim {
                 surface: true_surface,
                 ..spec
             };
-            let Ok(k) = self.solve_knot(scene, obstacle, feature, &spec, t, x) else {
+            let Ok(k) = self.solve_knot(scene, obstacle, feat, &spec, t, x) else {
                 continue;
             };
             let consistent = spec.mu == 0.0 || k.rates.slip * dir >= 0.0;
+            if k.sol.normal > 0.0 {
+                if consistent {
+                    any_consistent = true;
+                } else {
+                    inconsistent[i] = Some((feat, k));
+                }
+            }
             if k.sol.normal > 0.0
                 && consistent
                 && found
                     .as_ref()
-                    .is_none_or(|f| k.sol.x.m0.abs() < f.sol.x.m0.abs())
+                    .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs())
                 && !self.deflected_penetrates(o, &k)
-                && self.goes_on(scene, obstacle, feature, &k)
+                && self.goes_on(scene, obstacle, feat, &k)
             {
-                found = Some(k);
+                found = Some((feat, k));
+            }
+        }
+        if !any_consistent {
+            // Neither way slips as its friction assumes: the whisker lands and sticks.
+            for (feat, k) in inconsistent.into_iter().flatten() {
+                let Some(k) = self.stuck_landing(scene, obstacle, feat, &k) else {
+                    continue;
+                };
+                if found
+                    .as_ref()
+                    .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs())
+                    && !self.deflected_penetrates(o, &k)
+                    && self.goes_on(scene, obstacle, feat, &k)
+                {
+                    found = Some((feat, k));
+                }
             }
         }
         found
+    }
+
+    /// A landing `k` found sliding, but slipping against its friction's assumed direction
+    /// (neither direction being consistent): the contact sticks instead, where the frictionless
+    /// equilibrium continued from `k` touches, as a new contact does (its tangential force then
+    /// starts inside the cone; the friction events take over). `None` unless that contact
+    /// pushes with its force inside the cone.
+    fn stuck_landing(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: &Knot,
+    ) -> Option<Knot> {
+        let frictionless = ContactSpec {
+            mu: 0.0,
+            friction: Friction::Slide { dir: 1.0 },
+            ..k.spec
+        };
+        let k0 = self
+            .continue_knot(scene, obstacle, feature, &frictionless, k.t, k.sol.x)
+            .ok()?;
+        let spec = ContactSpec {
+            friction: stick_anchor_for(&k0, &k.spec),
+            ..k.spec
+        };
+        let nk = self
+            .continue_knot(scene, obstacle, feature, &spec, k.t, k0.sol.x)
+            .ok()?;
+        (nk.sol.normal > 0.0 && nk.sol.tangential.abs() <= spec.mu * nk.sol.normal).then_some(nk)
     }
 
     /// Whether the equilibrium of knot `k` passes through obstacle `o` away from the contact.

@@ -173,6 +173,115 @@ impl WhiskerSim {
         holds.then_some(nk)
     }
 
+    /// The contact of knot `k` sliding (either way) so that it still slips the way its friction
+    /// assumes, presses, and has not crossed a fold (det J keeps its sign) a fixed look-ahead
+    /// later.
+    pub(super) fn consistent_slide(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        k: &Knot,
+    ) -> Option<Knot> {
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        // The reverse of the direction it slid last first (friction resists sliding: a stuck
+        // contact last slid against its tangential force).
+        let first = match k.spec.friction {
+            Friction::Slide { dir } => -dir,
+            Friction::Stick { .. } => k.sol.tangential.signum(),
+        };
+        [first, -first].into_iter().find_map(|dir| {
+            let spec = ContactSpec {
+                friction: Friction::Slide { dir },
+                ..k.spec
+            };
+            let nk = self
+                .continue_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
+                .ok()?;
+            let k1 = self
+                .continue_knot(
+                    scene,
+                    st.obstacle,
+                    st.feature,
+                    &spec,
+                    ahead,
+                    extrapolate(&nk, ahead),
+                )
+                .ok()?;
+            let holds = nk.sol.normal > 0.0
+                && k1.sol.normal > 0.0
+                && k1.rates.slip * dir > 0.0
+                && k1.sol.jac_det.signum() == nk.sol.jac_det.signum();
+            holds.then_some(nk)
+        })
+    }
+
+    /// Counts a friction transition at `t`; whether it is the third at this one instant (the
+    /// law flipping back to the one that just failed).
+    pub(super) fn friction_chatters(&mut self, t: f64) -> bool {
+        let (at, n) = self.friction_switches;
+        let n = if (t - at).abs() <= FRICTION_INSTANT_S {
+            n.saturating_add(1)
+        } else {
+            1
+        };
+        self.friction_switches = (t, n);
+        n >= 3
+    }
+
+    /// The contact of knot `k` made frictionless, continued from `k` by lowering μ to zero in
+    /// steps (a quarter of μ at first, halved where a solve fails, down to 1/64).
+    pub(super) fn frictionless_from(
+        &self,
+        scene: &Scene,
+        st: &ContactState,
+        k: &Knot,
+    ) -> Option<Knot> {
+        let mu = k.spec.mu;
+        let dir = match k.spec.friction {
+            Friction::Slide { dir } => dir,
+            Friction::Stick { .. } => -k.sol.tangential.signum(),
+        };
+        let friction = Friction::Slide {
+            dir: if dir.is_finite() { dir } else { 1.0 },
+        };
+        let (mut done, mut step, mut x) = (0.0f64, 0.25, k.sol.x);
+        let mut last = None;
+        while done < 1.0 {
+            let next = (done + step).min(1.0);
+            let spec = ContactSpec {
+                mu: mu * (1.0 - next),
+                friction,
+                ..k.spec
+            };
+            match self.continue_knot(scene, st.obstacle, st.feature, &spec, k.t, x) {
+                Ok(nk) => {
+                    x = nk.sol.x;
+                    done = next;
+                    last = Some(nk);
+                }
+                _ if step > 1.0 / 64.0 => step *= 0.5,
+                _ => return None,
+            }
+        }
+        // The last solve was at μ = 0.
+        last.filter(|nk| nk.sol.normal > 0.0 && self.goes_on(scene, st.obstacle, st.feature, nk))
+    }
+
+    /// Whether the tip contact `k` still presses into its surface a fixed look-ahead later,
+    /// pointing into it (not lying back along it).
+    pub(super) fn tip_holds(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: &Knot,
+    ) -> bool {
+        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
+        let warm = extrapolate(k, ahead);
+        self.continue_knot(scene, obstacle, feature, &k.spec, ahead, warm)
+            .is_ok_and(|k1| k1.sol.normal > 0.0 && !landing::tip_past_flat(&k1.spec, &k1.sol))
+    }
+
     /// Whether the contact `k` on a corner, just carried over from face `f` ending there, turns
     /// the whisker's straight part beyond the corner into that face (read a fixed look-ahead
     /// later, as a new contact reads its slip direction).
@@ -309,7 +418,34 @@ impl WhiskerSim {
         // Candidate follow-ups, tried in order; None = free.
         let mut candidates: [Option<(Feature, WhiskerPoint)>; 2] = [None, None];
         let mut ev = event::DETACH;
+        let chatter = e == EV_FRICTION && self.friction_chatters(t);
         match (e, st.feature) {
+            (EV_FRICTION, _) if chatter => {
+                // The friction law has flipped back and forth at this instant: neither sticking
+                // nor the sliding it came from is consistent here. Sliding either way, if one
+                // holds; else friction has no quasi-static answer (a jam) and the contact goes
+                // on frictionless until its next transition.
+                if let Some(nk) = self.consistent_slide(scene, &st, &k) {
+                    self.restart_track(scene, st, nk);
+                    return;
+                }
+                match self.frictionless_from(scene, &st, &k) {
+                    Some(nk) => {
+                        self.flags |= flag::FRICTION_JAM;
+                        self.restart_track(scene, st, nk);
+                    }
+                    None => {
+                        // No quasi-static answer at all: the whisker is let through until clear
+                        // (landing would find the equilibrium that just failed).
+                        self.fail_with(scene, t, Problem::FrictionChatter);
+                        self.released = None;
+                        if let Phase::Free { ignore, .. } = &mut self.phase {
+                            *ignore = Some(st.obstacle);
+                        }
+                    }
+                }
+                return;
+            }
             (EV_FRICTION, _) => {
                 // Friction state change: same contact, new friction law, no basis change.
                 let mut spec = k.spec;
@@ -390,6 +526,19 @@ impl WhiskerSim {
                     self.switch_contact(scene, st.obstacle, st.feature, nk, u_old, ud_old, ev);
                     return;
                 }
+                // A tangent contact whose branch ends as its point reaches the tip: the branch
+                // meets the tip-on-surface one there, and the whisker rolls onto its tip (as at
+                // EV_TIP, which a branch ending tangent to σ_tip does not cross).
+                if self.sigma_tip - k.sol.x.sigma < TIP_FOLD_TOL {
+                    candidates[0] = match st.feature {
+                        Feature::Face(f) => Some((Feature::TipFace(f), WhiskerPoint::Tip)),
+                        Feature::Circle => Some((Feature::TipCircle, WhiskerPoint::Tip)),
+                        _ => None,
+                    };
+                    if candidates[0].is_some() {
+                        ev = event::ROLL;
+                    }
+                }
             }
             _ => {}
         }
@@ -398,22 +547,12 @@ impl WhiskerSim {
             let mut spec = k.spec;
             spec.at = at;
             spec.surface = self.surface_at(o, feature, t);
-            if let (Feature::Face(_), Surface::Line { d, .. }) = (feature, spec.surface) {
-                let psi = k.sol.end.y[2];
-                spec.orient = if psi.cos() * d[0] + psi.sin() * d[1] >= 0.0 {
-                    1.0
-                } else {
-                    -1.0
-                };
-            }
-            if let (Feature::Circle, Surface::Circle { c, .. }) = (feature, spec.surface) {
-                let q = [k.sol.end.y[0] - c[0], k.sol.end.y[1] - c[1]];
-                let psi = k.sol.end.y[2];
-                spec.orient = if psi.cos() * -q[1] + psi.sin() * q[0] >= 0.0 {
-                    1.0
-                } else {
-                    -1.0
-                };
+            if matches!(
+                (feature, spec.surface),
+                (Feature::Face(_), Surface::Line { .. })
+                    | (Feature::Circle, Surface::Circle { .. })
+            ) {
+                spec.orient = orient_along(&spec.surface, &k.sol.end.y);
             }
             if let Feature::Vertex(_) = feature {
                 // Which side of the whisker the obstacle is on at the new vertex.
@@ -454,6 +593,20 @@ impl WhiskerSim {
                 (EV_FACE_END, Feature::Face(f)) if k.spec.orient < 0.0 => Some(f),
                 _ => None,
             };
+            // Rolled onto the tip where a tangent contact's branch ended, the tip must press
+            // into the surface: if it lies back along it at once, that is the branch that
+            // ended, and the whisker snaps off its tip instead.
+            let rolled = matches!(e, EV_FOLD | EV_QUASI_STATIC) && at == WhiskerPoint::Tip;
+            let solved = solved.and_then(|nk| {
+                if rolled && !self.tip_holds(scene, st.obstacle, feature, &nk) {
+                    Err(StaticsError::Singular {
+                        contact: nk.spec,
+                        at: nk.sol.x,
+                    })
+                } else {
+                    Ok(nk)
+                }
+            });
             let solved = solved.and_then(|nk| match left_face {
                 Some(f) if self.tip_turns_into(scene, st.obstacle, feature, &nk, f) => {
                     Err(StaticsError::Singular {
