@@ -4,11 +4,18 @@
 
 use super::*;
 
-/// Solves a homotopy from the touching surface may take per friction direction. A successful one
-/// takes 6 to ~20 (steps of 1/16 of the move growing to 1/4, halved where Newton fails); one
-/// that creeps toward the end of its branch would otherwise take hundreds, ~1 ms each time the
-/// landing repeats.
+/// Solves a homotopy from the touching surface may take per friction direction, each a
+/// continuation from the last (at most `statics::CONTINUATION_ITERATIONS` Newton iterations). A
+/// successful one takes 6 to ~30 (steps of 1/16 of the move growing to 1/4, halved where Newton
+/// fails, bisected to where a tip comes to lie flat); one that creeps toward the end of its
+/// branch would otherwise take hundreds, ~1 ms each time the landing repeats.
 const MAX_HOMOTOPY_SOLVES: usize = 32;
+
+/// Failed solves (each halving the step) after which a homotopy is taken to creep toward the end
+/// of its branch, short of the surface's true place. Over 10 s of the default scene and 2 s of
+/// the 54-whisker wall scene, the 1201 homotopies that arrived had at most 5; the 459 that did
+/// not had 13 or more (one success, one failure, the step halving, until the solve cap).
+const MAX_HOMOTOPY_FAILURES: usize = 8;
 
 /// Precision (fraction of the move) to which a homotopy locates a tip coming to lie along the
 /// surface before it goes on as a tangent contact.
@@ -64,6 +71,7 @@ impl WhiskerSim {
     /// the way goes on as a tangent contact). The candidate that needed the smallest move,
     /// whose equilibrium pushes and does not pass through the obstacle elsewhere, is the
     /// landing. With none, the whisker passes through until clear (reported).
+    #[inline(never)]
     pub(super) fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
         let o = &scene.obstacles[obstacle];
         let b = self.base_state(scene, t);
@@ -340,6 +348,7 @@ impl WhiskerSim {
     /// tangent contact (as `EV_FLATTEN` does on the track): past that point the tip-on-surface
     /// equilibrium curls its tip back through the obstacle.
     #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
     pub(super) fn continue_from_shift(
         &mut self,
         scene: &Scene,
@@ -379,6 +388,7 @@ impl WhiskerSim {
             // far end of the bracket the flat point is bisected in.
             let mut past_flat: Option<(f64, Solution)> = None;
             let (mut solves, mut ok) = (0, true);
+            let mut failures = 0;
             while ok && done < 1.0 && solves < MAX_HOMOTOPY_SOLVES {
                 solves += 1;
                 if let Some((hi, sol)) = past_flat.filter(|(hi, _)| hi - done <= FLATTEN_STEP) {
@@ -409,7 +419,7 @@ impl WhiskerSim {
                 }
                 let next = (done + step).min(1.0);
                 spec.surface = surface_at(next);
-                match statics::solve_runtime(&clamp, &spec, x) {
+                match statics::solve_runtime_continued(&clamp, &spec, x) {
                     Ok(sol) if spec.at == WhiskerPoint::Tip && tip_past_flat(&spec, &sol) => {
                         past_flat = Some((next, sol));
                         step = 0.5 * (next - done);
@@ -423,7 +433,11 @@ impl WhiskerSim {
                         };
                     }
                     Err(_) if step < 1e-4 => ok = false,
-                    Err(_) => step *= 0.5,
+                    Err(_) if failures >= MAX_HOMOTOPY_FAILURES => ok = false,
+                    Err(_) => {
+                        step *= 0.5;
+                        failures += 1;
+                    }
                 }
             }
             if !ok || done < 1.0 {
