@@ -13,6 +13,7 @@ use whisker_emu::scenario::{build, Origin};
 const MU: f64 = 0.4;
 const WALL_X_M: f64 = 0.0126;
 
+/// The right array against a wall at x = 12.6 mm (normal −x, μ = 0.4).
 const SCENE: &str = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
      [array]\npreset = \"rat-right\"\n\
      [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\n\
@@ -20,21 +21,26 @@ const SCENE: &str = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 10
      [[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\n\
      friction = 0.4\n";
 
-/// Two whisk cycles: every sample free of failed solves, every contact on the wall with its
-/// force pushing and inside the Coulomb cone, and the caudal whiskers' snaps landed.
-#[test]
-fn whiskers_snapping_off_a_wall_land_on_it_and_never_pass_through() {
-    let scenario = Scenario::from_toml(SCENE, "wall").unwrap();
+fn stepper(text: &str) -> (Stepper, Vec<String>) {
+    let scenario = Scenario::from_toml(text, "landing").unwrap();
     let built = build(
         &scenario,
         &Origin {
-            name: "wall".into(),
+            name: "landing".into(),
             dir: ".".into(),
         },
     )
     .unwrap();
-    let names: Vec<String> = built.whiskers.iter().map(|w| w.name.clone()).collect();
-    let mut st = Stepper::with_lanes(&built, Stepper::mode_bank(&built).unwrap(), 2).unwrap();
+    let names = built.whiskers.iter().map(|w| w.name.clone()).collect();
+    let st = Stepper::with_lanes(&built, Stepper::mode_bank(&built).unwrap(), 2).unwrap();
+    (st, names)
+}
+
+/// Two whisk cycles: every sample free of failed solves, every contact on the wall with its
+/// force pushing and inside the Coulomb cone, and the caudal whiskers' snaps landed.
+#[test]
+fn whiskers_snapping_off_a_wall_land_on_it_and_never_pass_through() {
+    let (mut st, names) = stepper(SCENE);
     let mut landed = vec![0usize; names.len()];
     // Contact samples sliding (force on the cone's edge) and inside the cone, with friction on.
     let (mut on_cone, mut inside_cone) = (0usize, 0usize);
@@ -87,4 +93,35 @@ fn whiskers_snapping_off_a_wall_land_on_it_and_never_pass_through() {
         let i = names.iter().position(|n| n == who).unwrap();
         assert!(landed[i] > 0, "{who} never landed after a snap");
     }
+}
+
+/// A block in front of the right array, into which the whisk presses R_B2 and R_C5 12–30 mm past
+/// its surface: when they snap, every equilibrium on the block crosses it elsewhere. Such a
+/// landing, flagged as a second contact (which the model ignores), is the last resort; the
+/// whisker is never let through the block.
+#[test]
+fn a_whisker_pressed_deep_into_a_block_lands_with_a_second_contact_not_through_it() {
+    let block = SCENE.replace(
+        "[[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\n",
+        "[[obstacles]]\nkind = \"polygon\"\n\
+         vertices_mm = [[14.0, -30.0], [24.0, -30.0], [24.0, 10.0], [14.0, 4.0]]\n",
+    );
+    assert!(block.contains("polygon"));
+    let (mut st, names) = stepper(&block);
+    let b2 = names.iter().position(|n| n == "R_B2").unwrap();
+    let mut second = false;
+    while st.time() < 0.1 - 1e-9 {
+        st.advance(20);
+        for (f, who) in st.frame().iter().zip(&names) {
+            assert_eq!(
+                f.flags & flag::SOLVE_FAILED,
+                0,
+                "{who} at t = {:.4} s: a failed solve or a landing not found",
+                st.time()
+            );
+        }
+        let f = &st.frame()[b2];
+        second |= f.phase != PhaseKind::Free && f.flags & flag::SECOND_CONTACT != 0;
+    }
+    assert!(second, "R_B2 never landed with a second contact");
 }

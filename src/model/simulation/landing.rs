@@ -70,7 +70,8 @@ impl WhiskerSim {
     /// while the equilibrium on it is continued (a tip that comes to lie along the surface on
     /// the way goes on as a tangent contact). The candidate that needed the smallest move,
     /// whose equilibrium pushes and does not pass through the obstacle elsewhere, is the
-    /// landing. With none, the whisker passes through until clear (reported).
+    /// landing; failing that, the one whose equilibrium does (a second contact, flagged). With
+    /// none, the whisker passes through until clear (reported).
     #[inline(never)]
     pub(super) fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
         let o = &scene.obstacles[obstacle];
@@ -180,7 +181,11 @@ impl WhiskerSim {
                 return;
             }
         }
+        // Landings whose equilibrium passes through the obstacle elsewhere are kept apart: the
+        // last resort, a second contact the model ignores (flagged) rather than a whisker let
+        // through the obstacle.
         let mut best: Option<(f64, Feature, Knot)> = None;
+        let mut crossing: Option<(f64, Feature, Knot)> = None;
         for feature in features.into_iter().flatten() {
             let Some((shift, arc)) = self.touching_shift(o, feature, t) else {
                 continue;
@@ -189,13 +194,15 @@ impl WhiskerSim {
             if best.as_ref().is_some_and(|(d, _, _)| size >= *d) {
                 continue;
             }
-            if let Some((feature, k)) =
-                self.continue_from_shift(scene, obstacle, feature, &b, t, shift, arc)
-            {
-                best = Some((size, feature, k));
+            match self.continue_from_shift(scene, obstacle, feature, &b, t, shift, arc) {
+                Some((feature, k, false)) => best = Some((size, feature, k)),
+                Some((feature, k, true)) if crossing.as_ref().is_none_or(|(d, _, _)| size < *d) => {
+                    crossing = Some((size, feature, k));
+                }
+                _ => {}
             }
         }
-        match best {
+        match best.or(crossing) {
             Some((_, feature, k)) => {
                 self.events |= event::SNAP;
                 self.start_contact(scene, obstacle, feature, k);
@@ -343,8 +350,8 @@ impl WhiskerSim {
     }
 
     /// Continues the equilibrium on `feature` while its surface moves from `shift` (touching
-    /// the rest shape) back to its place; the final knot, with the feature it ended on, if
-    /// admissible. A tip pushed along the way until it lies along the surface goes on as a
+    /// the rest shape) back to its place; the final knot, with the feature it ended on and
+    /// whether it passes through the obstacle elsewhere (only if no admissible one does not). A tip pushed along the way until it lies along the surface goes on as a
     /// tangent contact (as `EV_FLATTEN` does on the track): past that point the tip-on-surface
     /// equilibrium curls its tip back through the obstacle.
     #[allow(clippy::too_many_arguments)]
@@ -358,11 +365,11 @@ impl WhiskerSim {
         t: f64,
         shift: V2,
         arc: f64,
-    ) -> Option<(Feature, Knot)> {
-        let o = &scene.obstacles[obstacle];
+    ) -> Option<(Feature, Knot, bool)> {
         let clamp = self.clamp_at(b);
         let sigma0 = (arc / self.l).min(self.sigma_tip);
-        let template = self.contact_template(o, feature, t, &clamp, sigma0);
+        let template =
+            self.contact_template(&scene.obstacles[obstacle], feature, t, &clamp, sigma0);
         let true_surface = template.surface;
         let shift = [shift[0] / self.l, shift[1] / self.l];
         // The surface a fraction `f` of the way back from touching the rest shape.
@@ -371,6 +378,7 @@ impl WhiskerSim {
         // With friction along the way (its lateral force picks the side a pushed tip bends to,
         // where a frictionless push along the whisker would meet a buckling point), either way.
         let mut found: Option<(Feature, Knot)> = None;
+        let mut crossing: Option<(Feature, Knot)> = None;
         let (mut inconsistent, mut any_consistent) = ([None, None], false);
         for (i, dir) in [1.0, -1.0].into_iter().enumerate() {
             let mut spec = ContactSpec {
@@ -458,34 +466,48 @@ impl WhiskerSim {
                     inconsistent[i] = Some((feat, k));
                 }
             }
-            if k.sol.normal > 0.0
-                && consistent
-                && found
-                    .as_ref()
-                    .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs())
-                && !self.deflected_penetrates(o, &k)
-                && self.goes_on(scene, obstacle, feat, &k)
-            {
-                found = Some((feat, k));
+            if k.sol.normal > 0.0 && consistent {
+                self.keep_lightest(scene, obstacle, feat, k, &mut found, &mut crossing);
             }
         }
         if !any_consistent {
             // Neither way slips as its friction assumes: the whisker lands and sticks.
             for (feat, k) in inconsistent.into_iter().flatten() {
-                let Some(k) = self.stuck_landing(scene, obstacle, feat, &k) else {
-                    continue;
-                };
-                if found
-                    .as_ref()
-                    .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs())
-                    && !self.deflected_penetrates(o, &k)
-                    && self.goes_on(scene, obstacle, feat, &k)
-                {
-                    found = Some((feat, k));
+                if let Some(k) = self.stuck_landing(scene, obstacle, feat, &k) {
+                    self.keep_lightest(scene, obstacle, feat, k, &mut found, &mut crossing);
                 }
             }
         }
-        found
+        match (found, crossing) {
+            (Some((f, k)), _) => Some((f, k, false)),
+            (None, Some((f, k))) => Some((f, k, true)),
+            (None, None) => None,
+        }
+    }
+
+    /// Keeps landing `k` on `feature` in `found`, or in `crossing` if its equilibrium passes
+    /// through the obstacle elsewhere, when its base moment is the smallest there so far and its
+    /// branch goes on past a look-ahead.
+    fn keep_lightest(
+        &mut self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: Knot,
+        found: &mut Option<(Feature, Knot)>,
+        crossing: &mut Option<(Feature, Knot)>,
+    ) {
+        let slot = if self.deflected_penetrates(&scene.obstacles[obstacle], &k) {
+            crossing
+        } else {
+            found
+        };
+        let lighter = slot
+            .as_ref()
+            .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs());
+        if lighter && self.goes_on(scene, obstacle, feature, &k) {
+            *slot = Some((feature, k));
+        }
     }
 
     /// A landing `k` found sliding, but slipping against its friction's assumed direction
