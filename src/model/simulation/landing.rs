@@ -43,6 +43,20 @@ fn on_face(lam: f64, l: f64) -> bool {
     l.is_infinite() || (0.0..=l).contains(&lam)
 }
 
+/// The features of an obstacle a landing may be on, in the order they are tried: per vertex of
+/// a polygon the tip on the face from it, the corner, and the whisker tangent to that face; a
+/// wall's tip-on-face and tangent contacts; a circle's tip-on-pole and along-the-pole contacts.
+fn landing_features(shape: &Shape) -> impl Iterator<Item = Feature> + Clone {
+    let (vertices, single): (usize, &'static [Feature]) = match shape {
+        Shape::Polygon { vertices } => (vertices.len(), &[]),
+        Shape::Wall { .. } => (0, &[Feature::TipFace(0), Feature::Face(0)]),
+        Shape::Circle { .. } => (0, &[Feature::TipCircle, Feature::Circle]),
+    };
+    (0..vertices)
+        .flat_map(|i| [Feature::TipFace(i), Feature::Vertex(i), Feature::Face(i)])
+        .chain(single.iter().copied())
+}
+
 /// The tangent contact a tip contact on `feature` becomes when the tip lies along it.
 fn flattened(feature: Feature) -> Option<Feature> {
     match feature {
@@ -77,24 +91,7 @@ impl WhiskerSim {
         let o = &scene.obstacles[obstacle];
         let b = self.base_state(scene, t);
         self.rest.placed(b.position, b.angle, &mut self.world);
-        let mut features = [None; 48];
-        match &o.shape {
-            Shape::Polygon { vertices } => {
-                for i in 0..vertices.len().min(16) {
-                    features[3 * i] = Some(Feature::TipFace(i));
-                    features[3 * i + 1] = Some(Feature::Vertex(i));
-                    features[3 * i + 2] = Some(Feature::Face(i));
-                }
-            }
-            Shape::Wall { .. } => {
-                features[0] = Some(Feature::TipFace(0));
-                features[1] = Some(Feature::Face(0));
-            }
-            Shape::Circle { .. } => {
-                features[0] = Some(Feature::TipCircle);
-                features[1] = Some(Feature::Circle);
-            }
-        }
+        let features = landing_features(&o.shape);
         // First: the equilibrium the whisker snapped from, continued onto each candidate — the
         // landing closest to it in base moment (κ is continuous through a snap in reality).
         let prior = self
@@ -109,8 +106,7 @@ impl WhiskerSim {
             // had, lying along it the way it pointed there (Fig 3: off the corner it rolled on,
             // onto the face beside it).
             let tips = features
-                .into_iter()
-                .flatten()
+                .clone()
                 .filter(|f| matches!(f, Feature::TipFace(_) | Feature::TipCircle))
                 .map(|f| (f, None));
             let faces = match &o.shape {
@@ -186,7 +182,7 @@ impl WhiskerSim {
         // through the obstacle.
         let mut best: Option<(f64, Feature, Knot)> = None;
         let mut crossing: Option<(f64, Feature, Knot)> = None;
-        for feature in features.into_iter().flatten() {
+        for feature in features {
             let Some((shift, arc)) = self.touching_shift(o, feature, t) else {
                 continue;
             };
@@ -571,5 +567,36 @@ impl WhiskerSim {
             return o.intersects_polyline(&[from, tip], k.t);
         }
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_vertex_of_a_many_sided_polygon_is_a_landing_candidate() {
+        let n = 24;
+        let vertices = (0..n)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / n as f64;
+                [0.02 + 0.003 * a.cos(), 0.003 * a.sin()]
+            })
+            .collect();
+        let shape = Shape::Polygon { vertices };
+        let all: Vec<Feature> = landing_features(&shape).collect();
+        assert_eq!(all.len(), 3 * n);
+        for i in 0..n {
+            assert_eq!(
+                &all[3 * i..3 * i + 3],
+                &[Feature::TipFace(i), Feature::Vertex(i), Feature::Face(i)]
+            );
+        }
+        let wall = Shape::Wall {
+            point: [0.01, 0.0],
+            normal: [-1.0, 0.0],
+        };
+        let wall: Vec<Feature> = landing_features(&wall).collect();
+        assert_eq!(wall, [Feature::TipFace(0), Feature::Face(0)]);
     }
 }
