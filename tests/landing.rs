@@ -109,6 +109,7 @@ fn a_whisker_pressed_deep_into_a_block_lands_with_a_second_contact_not_through_i
     assert!(block.contains("polygon"));
     let (mut st, names) = stepper(&block);
     let b2 = names.iter().position(|n| n == "R_B2").unwrap();
+    // A landing after a snap (a sample in contact with the snap event) flagged as crossing.
     let mut second = false;
     while st.time() < 0.1 - 1e-9 {
         st.advance(20);
@@ -121,7 +122,9 @@ fn a_whisker_pressed_deep_into_a_block_lands_with_a_second_contact_not_through_i
             );
         }
         let f = &st.frame()[b2];
-        second |= f.phase != PhaseKind::Free && f.flags & flag::SECOND_CONTACT != 0;
+        second |= f.phase != PhaseKind::Free
+            && f.events & event::SNAP != 0
+            && f.flags & flag::SECOND_CONTACT != 0;
     }
     assert!(second, "R_B2 never landed with a second contact");
 }

@@ -198,10 +198,16 @@ impl WhiskerSim {
                 _ => {}
             }
         }
+        let crosses = best.is_none() && crossing.is_some();
         match best.or(crossing) {
             Some((_, feature, k)) => {
                 self.events |= event::SNAP;
                 self.start_contact(scene, obstacle, feature, k);
+                if crosses {
+                    // Until tracking's own check takes over at the next knot.
+                    self.second = true;
+                    self.flags |= flag::SECOND_CONTACT;
+                }
             }
             None => {
                 // Nowhere to land: report it and let the whisker through the obstacle.
@@ -347,9 +353,10 @@ impl WhiskerSim {
 
     /// Continues the equilibrium on `feature` while its surface moves from `shift` (touching
     /// the rest shape) back to its place; the final knot, with the feature it ended on and
-    /// whether it passes through the obstacle elsewhere (only if no admissible one does not). A tip pushed along the way until it lies along the surface goes on as a
-    /// tangent contact (as `EV_FLATTEN` does on the track): past that point the tip-on-surface
-    /// equilibrium curls its tip back through the obstacle.
+    /// whether its equilibrium passes through the obstacle elsewhere (true only when no
+    /// admissible knot stays clear of it). A tip pushed along the way until it lies along the
+    /// surface goes on as a tangent contact (as `EV_FLATTEN` does on the track): past that
+    /// point the tip-on-surface equilibrium curls its tip back through the obstacle.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     pub(super) fn continue_from_shift(
@@ -493,15 +500,23 @@ impl WhiskerSim {
         found: &mut Option<(Feature, Knot)>,
         crossing: &mut Option<(Feature, Knot)>,
     ) {
+        let lighter = |slot: &Option<(Feature, Knot)>| {
+            slot.as_ref()
+                .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs())
+        };
+        // A clear landing as light or lighter makes `k` useless either way.
+        if !lighter(found) {
+            return;
+        }
         let slot = if self.deflected_penetrates(&scene.obstacles[obstacle], &k) {
+            if found.is_some() || !lighter(crossing) {
+                return;
+            }
             crossing
         } else {
             found
         };
-        let lighter = slot
-            .as_ref()
-            .is_none_or(|(_, f)| k.sol.x.m0.abs() < f.sol.x.m0.abs());
-        if lighter && self.goes_on(scene, obstacle, feature, &k) {
+        if self.goes_on(scene, obstacle, feature, &k) {
             *slot = Some((feature, k));
         }
     }
@@ -548,7 +563,8 @@ impl WhiskerSim {
         });
         let beyond = (self.sigma_tip - sigma_end) * l;
         let n = self.deflected.len();
-        // Drop the last node (the contact itself) and test the rest, then the free end.
+        // Drop the last two nodes (the contact and the one before it) and test the rest, then
+        // the free end.
         let probe_pts = &self.deflected[..n.saturating_sub(2)];
         if o.intersects_polyline(probe_pts, k.t) {
             return true;
@@ -598,5 +614,11 @@ mod tests {
         };
         let wall: Vec<Feature> = landing_features(&wall).collect();
         assert_eq!(wall, [Feature::TipFace(0), Feature::Face(0)]);
+        let pole = Shape::Circle {
+            center: [0.01, 0.0],
+            radius: 0.001,
+        };
+        let pole: Vec<Feature> = landing_features(&pole).collect();
+        assert_eq!(pole, [Feature::TipCircle, Feature::Circle]);
     }
 }
