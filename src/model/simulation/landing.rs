@@ -240,6 +240,19 @@ impl WhiskerSim {
         feature: Feature,
         k: &Knot,
     ) -> bool {
+        self.look_ahead(scene, obstacle, feature, k)
+            .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
+    }
+
+    /// Knot `k`'s contact continued a fixed look-ahead later ([`START_LOOKAHEAD_STEPS`]), from
+    /// its own extrapolation: how the admissibility checks read where a branch is going.
+    pub(super) fn look_ahead(
+        &self,
+        scene: &Scene,
+        obstacle: usize,
+        feature: Feature,
+        k: &Knot,
+    ) -> Result<Knot, StaticsError> {
         let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
         self.continue_knot(
             scene,
@@ -249,7 +262,6 @@ impl WhiskerSim {
             ahead,
             extrapolate(k, ahead),
         )
-        .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
     }
 
     /// The translation [m] that brings `feature` onto the placed rest shape (`self.world`) when

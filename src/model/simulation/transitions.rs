@@ -156,17 +156,7 @@ impl WhiskerSim {
         let nk = self
             .continue_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
             .ok()?;
-        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        let k1 = self
-            .continue_knot(
-                scene,
-                st.obstacle,
-                st.feature,
-                &spec,
-                ahead,
-                extrapolate(&nk, ahead),
-            )
-            .ok()?;
+        let k1 = self.look_ahead(scene, st.obstacle, st.feature, &nk).ok()?;
         let holds = k1.sol.normal > 0.0
             && k1.sol.tangential.abs() < spec.mu * k1.sol.normal
             && k1.sol.jac_det.signum() == nk.sol.jac_det.signum();
@@ -182,7 +172,6 @@ impl WhiskerSim {
         st: &ContactState,
         k: &Knot,
     ) -> Option<Knot> {
-        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
         // The reverse of the direction it slid last first (friction resists sliding: a stuck
         // contact last slid against its tangential force).
         let first = match k.spec.friction {
@@ -197,16 +186,7 @@ impl WhiskerSim {
             let nk = self
                 .continue_knot(scene, st.obstacle, st.feature, &spec, k.t, k.sol.x)
                 .ok()?;
-            let k1 = self
-                .continue_knot(
-                    scene,
-                    st.obstacle,
-                    st.feature,
-                    &spec,
-                    ahead,
-                    extrapolate(&nk, ahead),
-                )
-                .ok()?;
+            let k1 = self.look_ahead(scene, st.obstacle, st.feature, &nk).ok()?;
             let holds = nk.sol.normal > 0.0
                 && k1.sol.normal > 0.0
                 && k1.rates.slip * dir > 0.0
@@ -276,9 +256,7 @@ impl WhiskerSim {
         feature: Feature,
         k: &Knot,
     ) -> bool {
-        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
-        let warm = extrapolate(k, ahead);
-        self.continue_knot(scene, obstacle, feature, &k.spec, ahead, warm)
+        self.look_ahead(scene, obstacle, feature, k)
             .is_ok_and(|k1| k1.sol.normal > 0.0 && !landing::tip_past_flat(&k1.spec, &k1.sol))
     }
 
@@ -293,13 +271,11 @@ impl WhiskerSim {
         k: &Knot,
         f: usize,
     ) -> bool {
-        let ahead = k.t + START_LOOKAHEAD_STEPS * self.params.dt;
         // No solution there either: the corner does not hold the whisker.
-        let warm = extrapolate(k, ahead);
-        let Ok(k1) = self.continue_knot(scene, obstacle, feature, &k.spec, ahead, warm) else {
+        let Ok(k1) = self.look_ahead(scene, obstacle, feature, k) else {
             return true;
         };
-        let (_, _, n, _) = scene.obstacles[obstacle].face(f, ahead);
+        let (_, _, n, _) = scene.obstacles[obstacle].face(f, k1.t);
         let psi = k1.sol.end.y[2];
         psi.cos() * n[0] + psi.sin() * n[1] < 0.0
     }
