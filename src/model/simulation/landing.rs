@@ -230,9 +230,11 @@ impl WhiskerSim {
         }
     }
 
-    /// Whether the branch of knot `k` goes on a fixed look-ahead later without a fold (a
-    /// landing on the crossing of two branches — a face contact at the tip, where it meets the
-    /// tip-on-face branch — would fold at once and land again, at the same instant).
+    /// Whether the branch of knot `k` goes on a fixed look-ahead later without a fold and
+    /// still quasi-static (a landing on the crossing of two branches — a face contact at the
+    /// tip, where it meets the tip-on-face branch — would fold at once and land again, at the
+    /// same instant; one on a branch whose contact already runs along the whisker faster than
+    /// the quasi-static bound, near its fold, would snap at once and land there again).
     pub(super) fn goes_on(
         &self,
         scene: &Scene,
@@ -240,8 +242,14 @@ impl WhiskerSim {
         feature: Feature,
         k: &Knot,
     ) -> bool {
-        self.look_ahead(scene, obstacle, feature, k)
-            .is_ok_and(|k1| k1.sol.jac_det.signum() == k.sol.jac_det.signum())
+        let bound = 1.0 / self.setup.whisker.k_s();
+        k.rates.sigma.abs() <= bound
+            && self
+                .look_ahead(scene, obstacle, feature, k)
+                .is_ok_and(|k1| {
+                    k1.sol.jac_det.signum() == k.sol.jac_det.signum()
+                        && k1.rates.sigma.abs() <= bound
+                })
     }
 
     /// Knot `k`'s contact continued a fixed look-ahead later ([`START_LOOKAHEAD_STEPS`]), from
