@@ -231,10 +231,11 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
 /// The default scene's first whisk, 0.1 s, without a failed solve. In the protraction the tips
 /// of R_D1 and R_C1 meet the wall at an angle where, sliding, the friction-leaned force turns
 /// along the whisker: the sliding branch's Jacobian is singular there without the equilibrium
-/// ending, and the tips stick and hold on. In the retraction (from 62.5 ms) R_B1, R_C2 and R_D2
-/// lie stuck along the wall until their stuck branch ends; R_C2 and R_D2 find no sliding
-/// equilibrium at the wall's μ: a frictional jam, they go on frictionless (flagged). Both used
-/// to release the whisker, which found nowhere to land and went through the wall.
+/// ending, and the tips stick and hold on. The tips of R_C2 and R_D2 slide until they lie flat
+/// along the wall; the stuck contact along it that follows ends at once (its branch meets the
+/// tip contact's there), and they find no sliding equilibrium at the wall's μ: a frictional jam,
+/// they go on frictionless (flagged). Both used to release the whisker, which found nowhere to
+/// land and went through the wall.
 #[test]
 fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     use whisker_emu::model::simulation::flag;
@@ -256,14 +257,10 @@ fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
                 touched[i] |= name == n && f.phase != PhaseKind::Free && st.time() < 0.03;
             }
             for (i, n) in ["R_C2", "R_D2"].iter().enumerate() {
-                jammed[i] |= name == n && f.flags & flag::FRICTION_JAM != 0 && st.time() > 0.0625;
+                jammed[i] |= name == n && f.flags & flag::FRICTION_JAM != 0;
             }
         }
     }
     assert_eq!(touched, [true, true]);
-    assert_eq!(
-        jammed,
-        [true, true],
-        "the jams of R_C2 and R_D2 in the retraction"
-    );
+    assert_eq!(jammed, [true, true], "the jams of R_C2 and R_D2");
 }

@@ -81,7 +81,8 @@ impl WhiskerSim {
         let dir = -tangential.signum();
         let mu0 = (tangential.abs() / n).min(k.spec.mu);
         let admissible = |nk: &Knot, dir: f64| {
-            let in_range = k.spec.at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip;
+            let in_range = k.spec.at == WhiskerPoint::Tip
+                || nk.sol.x.sigma <= self.sigma_tip + statics::TIP_SLACK;
             nk.sol.normal > 0.0
                 && (nk.spec.mu == 0.0 || nk.rates.slip * dir >= 0.0)
                 && in_range
@@ -597,7 +598,8 @@ impl WhiskerSim {
                     self.flags |= flag::FRICTION_JAM;
                 }
                 if nk.sol.normal > 0.0
-                    && (at == WhiskerPoint::Tip || nk.sol.x.sigma <= self.sigma_tip + 1e-9)
+                    && (at == WhiskerPoint::Tip
+                        || nk.sol.x.sigma <= self.sigma_tip + statics::TIP_SLACK)
                 {
                     self.switch_contact(scene, st.obstacle, feature, nk, u_old, ud_old, ev);
                     return;
