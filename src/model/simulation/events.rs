@@ -160,7 +160,8 @@ impl WhiskerSim {
         })
     }
 
-    /// Root of event function `e` between knots a and b (Illinois regula falsi on solves).
+    /// Root of event function `e` between knots a and b, to 1e-10 of t (regula falsi with the
+    /// Anderson–Björck modification, on solves).
     pub(super) fn locate_event(
         &self,
         scene: &Scene,
@@ -172,7 +173,8 @@ impl WhiskerSim {
         let mut ghi = self.event_values(scene, st, &hi)[e];
         let mut side = 0;
         for _ in 0..60 {
-            if hi.t - lo.t <= 1e-10 * hi.t.abs().max(1e-3) {
+            let tol = 1e-10 * hi.t.abs().max(1e-3);
+            if hi.t - lo.t <= tol {
                 break;
             }
             let mut tm = if glo.is_finite() && ghi.is_finite() && glo != ghi {
@@ -183,6 +185,9 @@ impl WhiskerSim {
             if !(tm > lo.t && tm < hi.t) {
                 tm = 0.5 * (lo.t + hi.t);
             }
+            // An estimate within the tolerance of an end is as good as that end: step half the
+            // tolerance past it instead, which closes the bracket if the root lies that close.
+            tm = tm.clamp(lo.t + 0.5 * tol, hi.t - 0.5 * tol);
             let warm = unknowns_of(&hermite(&lo, &hi, tm).v);
             let k = match self.continue_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
                 Ok(k) => k,
@@ -194,19 +199,23 @@ impl WhiskerSim {
                 }
             };
             let g = self.event_values(scene, st, &k)[e];
+            // Anderson–Björck: when one end is replaced twice in a row, the end kept is scaled
+            // down by 1 − g/g_replaced (halved if that is not positive), so that it moves too.
             if g >= 0.0 {
+                if side == -1 {
+                    let m = 1.0 - g / glo;
+                    ghi *= if m > 0.0 { m } else { 0.5 };
+                }
                 lo = k;
                 glo = g;
-                if side == -1 {
-                    ghi *= 0.5;
-                }
                 side = -1;
             } else {
+                if side == 1 {
+                    let m = 1.0 - g / ghi;
+                    glo *= if m > 0.0 { m } else { 0.5 };
+                }
                 hi = k;
                 ghi = g;
-                if side == 1 {
-                    glo *= 0.5;
-                }
                 side = 1;
             }
         }
