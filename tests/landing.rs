@@ -98,7 +98,9 @@ fn whiskers_snapping_off_a_wall_land_on_it_and_never_pass_through() {
 /// A block in front of the right array, into which the whisk presses R_B2 and R_C5 12–30 mm past
 /// its surface: when they snap, every equilibrium on the block crosses it elsewhere. Such a
 /// landing, flagged as a second contact (which the model ignores), is the last resort; the
-/// whisker is never let through the block.
+/// whisker is never let through the block. Over the first 0.2 s: at 168 ms R_B2's contact on a
+/// corner reaches the quasi-static bound and snaps, and must not land back on that branch at
+/// once (it used to, until the events re-firing at one instant released it).
 #[test]
 fn a_whisker_pressed_deep_into_a_block_lands_with_a_second_contact_not_through_it() {
     let block = SCENE.replace(
@@ -111,7 +113,7 @@ fn a_whisker_pressed_deep_into_a_block_lands_with_a_second_contact_not_through_i
     let b2 = names.iter().position(|n| n == "R_B2").unwrap();
     // A landing after a snap (a sample in contact with the snap event) flagged as crossing.
     let mut second = false;
-    while st.time() < 0.1 - 1e-9 {
+    while st.time() < 0.2 - 1e-9 {
         st.advance(20);
         for (f, who) in st.frame().iter().zip(&names) {
             assert_eq!(
