@@ -228,10 +228,11 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
     assert!(worst < 1e-3 * peak, "κ differs by {worst} of a peak {peak}");
 }
 
-/// The default scene's first whisk, 0.1 s, without a failed solve. In the protraction the tips
-/// of R_D1 and R_C1 meet the wall at an angle where, sliding, the friction-leaned force turns
-/// along the whisker: the sliding branch's Jacobian is singular there without the equilibrium
-/// ending, and the tips stick and hold on. The tips of R_C2 and R_D2 slide until they lie flat
+/// The default scene's first whisk, 0.1 s, without a failed solve. In the protraction the tip
+/// of R_C1 meets the wall at an angle where, sliding, the friction-leaned force turns along the
+/// whisker: the sliding branch's Jacobian is singular there without the equilibrium ending, and
+/// the tip sticks and holds on. R_D1's tip touches it where friction would make the force pull
+/// from the first instant: a jam at the touch, it goes on frictionless (flagged). The tips of R_C2 and R_D2 slide until they lie flat
 /// along the wall; the stuck contact along it that follows ends at once (its branch meets the
 /// tip contact's there), and they find no sliding equilibrium at the wall's μ: a frictional jam,
 /// they go on frictionless (flagged). Both used to release the whisker, which found nowhere to

@@ -1730,7 +1730,11 @@ impl WhiskerSim {
                 }
             }
         };
-        if kf.rates.normal < 0.0 && k0.rates.normal > 0.0 && kf.sol.normal.abs() < 1e-6 {
+        // At (nearly) zero force: within one step's change of it. At a first touch the force
+        // is zero only up to where detection placed the touch, the integrator's error
+        // (1e-7–1e-6 reduced), which an absolute threshold would make decide the jam.
+        let at_zero = kf.sol.normal.abs() < kf.rates.normal.abs() * self.params.dt;
+        if kf.rates.normal < 0.0 && k0.rates.normal > 0.0 && at_zero {
             // Frictional jam: the contact presses without friction, but with friction leaning
             // against its slip the force would have to pull. The quasi-static model has no
             // answer (the contact slips to first order, so it cannot stick either); it goes on
