@@ -265,3 +265,25 @@ fn the_first_whisk_of_the_default_scene_has_no_failed_solve() {
     assert_eq!(touched, [true, true]);
     assert_eq!(jammed, [true, true], "the jams of R_C2 and R_D2");
 }
+
+/// The default scene for its first 5 s (40 whisks): no whisker is ever let through an
+/// obstacle or released (no failed solve). Where no landing with friction exists after a snap
+/// (R_E2 at 4.53 s with 36 RK4 steps), the whisker lands frictionless (a jam) instead.
+#[test]
+fn the_default_scene_never_lets_a_whisker_through_in_five_seconds() {
+    use whisker_emu::model::simulation::flag;
+    let b = default_scene();
+    let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
+    let mut st = Stepper::with_lanes(&b, Stepper::mode_bank(&b).unwrap(), 2).unwrap();
+    while st.time() < 5.0 - 1e-9 {
+        st.advance(20);
+        for (f, name) in st.frame().iter().zip(&names) {
+            assert_eq!(
+                f.flags & flag::SOLVE_FAILED,
+                0,
+                "{name} at t = {:.4} s",
+                st.time()
+            );
+        }
+    }
+}

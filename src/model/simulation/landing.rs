@@ -84,8 +84,10 @@ impl WhiskerSim {
     /// while the equilibrium on it is continued (a tip that comes to lie along the surface on
     /// the way goes on as a tangent contact). The candidate that needed the smallest move,
     /// whose equilibrium pushes and does not pass through the obstacle elsewhere, is the
-    /// landing; failing that, the one whose equilibrium does (a second contact, flagged). With
-    /// none, the whisker passes through until clear (reported).
+    /// landing; failing that, the one whose equilibrium does (a second contact, flagged). Failing
+    /// that, friction has no quasi-static answer (a jam): the landing from the released
+    /// equilibrium, frictionless (flagged `friction_jam`). With none, the whisker passes through
+    /// until clear (reported).
     #[inline(never)]
     pub(super) fn land(&mut self, scene: &Scene, t: f64, obstacle: usize) {
         let o = &scene.obstacles[obstacle];
@@ -100,78 +102,8 @@ impl WhiskerSim {
             .filter(|(i, _, _)| *i == obstacle)
             .map(|(_, x, psi)| (x, psi));
         if let Some((x0, psi0)) = prior {
-            let clamp = self.clamp_at(&b);
-            let mut pick: Option<(f64, Feature, Knot)> = None;
-            // The tip on a face or a pole; or the whisker tangent to a face at the contact it
-            // had, lying along it the way it pointed there (Fig 3: off the corner it rolled on,
-            // onto the face beside it).
-            let tips = features
-                .clone()
-                .filter(|f| matches!(f, Feature::TipFace(_) | Feature::TipCircle))
-                .map(|f| (f, None));
-            let faces = match &o.shape {
-                Shape::Polygon { vertices } => vertices.len(),
-                Shape::Wall { .. } => 1,
-                Shape::Circle { .. } => 0,
-            };
-            let tangent = (0..faces).map(|f| {
-                let (_, d, _, _) = o.face(f, t);
-                let along = psi0.cos() * d[0] + psi0.sin() * d[1];
-                (
-                    Feature::Face(f),
-                    Some(if along >= 0.0 { 1.0 } else { -1.0 }),
-                )
-            });
-            for (feature, orient) in tips.chain(tangent) {
-                let sigma = match orient {
-                    None => self.sigma_tip,
-                    Some(_) => x0.sigma.min(self.sigma_tip - 1e-9),
-                };
-                let mut template = self.contact_template(o, feature, t, &clamp, sigma);
-                if let Some(orient) = orient {
-                    template.orient = orient;
-                }
-                let warm = Unknowns { sigma, ..x0 };
-                // Straight from the released equilibrium, with friction sliding either way (the
-                // frictionless branch through this state may be a different one); sticking if
-                // neither way slips as its friction assumes.
-                let mut slides: [Option<Knot>; 2] = [None, None];
-                let mut inconsistent: [Option<Knot>; 2] = [None, None];
-                for (i, dir) in [1.0, -1.0].into_iter().enumerate() {
-                    let spec = ContactSpec {
-                        friction: Friction::Slide { dir },
-                        ..template
-                    };
-                    let Ok(k) = self.continue_knot(scene, obstacle, feature, &spec, t, warm) else {
-                        continue;
-                    };
-                    if k.sol.normal <= 0.0 {
-                        continue;
-                    }
-                    if spec.mu == 0.0 || k.rates.slip * dir >= 0.0 {
-                        slides[i] = Some(k);
-                    } else {
-                        inconsistent[i] = Some(k);
-                    }
-                }
-                if slides.iter().all(Option::is_none) {
-                    for (slot, k) in slides.iter_mut().zip(&inconsistent) {
-                        *slot = k
-                            .as_ref()
-                            .and_then(|k| self.stuck_landing(scene, obstacle, feature, k));
-                    }
-                }
-                for k in slides.into_iter().flatten() {
-                    let dist = (k.sol.x.m0 - x0.m0).abs();
-                    if pick.as_ref().is_none_or(|(d, _, _)| dist < *d)
-                        && !self.deflected_penetrates(o, &k)
-                        && self.goes_on(scene, obstacle, feature, &k)
-                    {
-                        pick = Some((dist, feature, k));
-                    }
-                }
-            }
-            if let Some((_, feature, k)) = pick {
+            if let Some((feature, k)) = self.land_from_prior(scene, t, obstacle, &b, x0, psi0, None)
+            {
                 self.events |= event::SNAP;
                 self.start_contact(scene, obstacle, feature, k);
                 return;
@@ -210,6 +142,18 @@ impl WhiskerSim {
                 }
             }
             None => {
+                // No equilibrium with friction: friction has no quasi-static answer here (a jam,
+                // as for a contact whose sliding branch ends): the landing from the released
+                // equilibrium, frictionless, flagged.
+                let frictionless = prior.and_then(|(x0, psi0)| {
+                    self.land_from_prior(scene, t, obstacle, &b, x0, psi0, Some(0.0))
+                });
+                if let Some((feature, k)) = frictionless {
+                    self.events |= event::SNAP;
+                    self.flags |= flag::FRICTION_JAM;
+                    self.start_contact(scene, obstacle, feature, k);
+                    return;
+                }
                 // Nowhere to land: report it and let the whisker through the obstacle.
                 if self.diagnostics.len() < self.diagnostics.capacity() {
                     self.diagnostics.push(Diagnostic {
@@ -228,6 +172,98 @@ impl WhiskerSim {
                 };
             }
         }
+    }
+
+    /// The landing from the released equilibrium (x0, ψ at its contact psi0), as described
+    /// at [`Self::land`]; with friction μ overridden when `mu` is given.
+    #[allow(clippy::too_many_arguments)]
+    fn land_from_prior(
+        &mut self,
+        scene: &Scene,
+        t: f64,
+        obstacle: usize,
+        b: &BaseState,
+        x0: Unknowns,
+        psi0: f64,
+        mu: Option<f64>,
+    ) -> Option<(Feature, Knot)> {
+        let o = &scene.obstacles[obstacle];
+        let features = landing_features(&o.shape);
+        let clamp = self.clamp_at(b);
+        let mut pick: Option<(f64, Feature, Knot)> = None;
+        // The tip on a face or a pole; or the whisker tangent to a face at the contact it
+        // had, lying along it the way it pointed there (Fig 3: off the corner it rolled on,
+        // onto the face beside it).
+        let tips = features
+            .clone()
+            .filter(|f| matches!(f, Feature::TipFace(_) | Feature::TipCircle))
+            .map(|f| (f, None));
+        let faces = match &o.shape {
+            Shape::Polygon { vertices } => vertices.len(),
+            Shape::Wall { .. } => 1,
+            Shape::Circle { .. } => 0,
+        };
+        let tangent = (0..faces).map(|f| {
+            let (_, d, _, _) = o.face(f, t);
+            let along = psi0.cos() * d[0] + psi0.sin() * d[1];
+            (
+                Feature::Face(f),
+                Some(if along >= 0.0 { 1.0 } else { -1.0 }),
+            )
+        });
+        for (feature, orient) in tips.chain(tangent) {
+            let sigma = match orient {
+                None => self.sigma_tip,
+                Some(_) => x0.sigma.min(self.sigma_tip - 1e-9),
+            };
+            let mut template = self.contact_template(o, feature, t, &clamp, sigma);
+            if let Some(mu) = mu {
+                template.mu = mu;
+            }
+            if let Some(orient) = orient {
+                template.orient = orient;
+            }
+            let warm = Unknowns { sigma, ..x0 };
+            // Straight from the released equilibrium, with friction sliding either way (the
+            // frictionless branch through this state may be a different one); sticking if
+            // neither way slips as its friction assumes.
+            let mut slides: [Option<Knot>; 2] = [None, None];
+            let mut inconsistent: [Option<Knot>; 2] = [None, None];
+            for (i, dir) in [1.0, -1.0].into_iter().enumerate() {
+                let spec = ContactSpec {
+                    friction: Friction::Slide { dir },
+                    ..template
+                };
+                let Ok(k) = self.continue_knot(scene, obstacle, feature, &spec, t, warm) else {
+                    continue;
+                };
+                if k.sol.normal <= 0.0 {
+                    continue;
+                }
+                if spec.mu == 0.0 || k.rates.slip * dir >= 0.0 {
+                    slides[i] = Some(k);
+                } else {
+                    inconsistent[i] = Some(k);
+                }
+            }
+            if slides.iter().all(Option::is_none) {
+                for (slot, k) in slides.iter_mut().zip(&inconsistent) {
+                    *slot = k
+                        .as_ref()
+                        .and_then(|k| self.stuck_landing(scene, obstacle, feature, k));
+                }
+            }
+            for k in slides.into_iter().flatten() {
+                let dist = (k.sol.x.m0 - x0.m0).abs();
+                if pick.as_ref().is_none_or(|(d, _, _)| dist < *d)
+                    && !self.deflected_penetrates(o, &k)
+                    && self.goes_on(scene, obstacle, feature, &k)
+                {
+                    pick = Some((dist, feature, k));
+                }
+            }
+        }
+        pick.map(|(_, feature, k)| (feature, k))
     }
 
     /// Whether the branch of knot `k` goes on a fixed look-ahead later without a fold and
