@@ -434,7 +434,7 @@ fn rates_are_the_derivatives_of_the_solution_path() {
 #[test]
 fn a_continued_solve_from_a_close_guess_is_the_converged_solution() {
     // The run-time track accepts a Newton step without checking it when the step is below
-    // 1e-5 of the load (its quadratic remainder below the run-time integrator's own error, 1e-7):
+    // 1e-5 of the load (its quadratic remainder below the run-time integrator's own error, 3e-7):
     // from a guess off by the predictor's typical miss, κ must match the converged solution far
     // below that. The rates of such a knot come from the Jacobian at the guess and are off by
     // about 16 times the step (measured: ≤ 8e-5 relative); a larger acceptance threshold (1e-4)

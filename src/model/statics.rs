@@ -32,8 +32,9 @@ pub mod small_angle;
 use shooting::{integrate_adaptive, integrate_fixed, EndState, Shot};
 use thiserror::Error;
 
-/// Steps of the run-time integrator (geometric in s).
-pub const RUNTIME_STEPS: usize = 48;
+/// Steps of the run-time integrator (geometric in s). κ is within 3e-7 of the reference at 36
+/// (9.4e-8 at 48, 13 % more instructions against a wall; BENCHMARKS.md, sixth session).
+pub const RUNTIME_STEPS: usize = 36;
 
 /// How far past the tip (in σ) an interior contact may lie and still count as on the whisker:
 /// at a rolling → sliding switch at the tip both hypotheses meet there, and rounding puts the
@@ -756,7 +757,7 @@ pub fn solve_within(
 
 /// Whether a Newton step is small enough to be taken without checking it: its quadratic
 /// remainder (~ step²) lies below 1e-10 of the load and 1e-10 in σ_c — below the run-time
-/// integrator's own error (1e-7).
+/// integrator's own error (3e-7).
 fn small_step(n: usize, x: &Unknowns, dx: &[f64; 4], clamp: &Clamp) -> bool {
     let load = x.force[0].hypot(x.force[1]).max(x.m0.abs());
     if load == 0.0 {
