@@ -145,47 +145,153 @@ pub fn grid_node(k: usize, n: usize, sigma_end: f64) -> f64 {
     1.0 - s_end.powf(k as f64 / n as f64)
 }
 
-/// State of the run-time integrator: [`Full`] plus (cos ψ, sin ψ, cos φ, sin φ) carried as
-/// variables of their own — `(cos ψ)' = −sin ψ·ψ'`, `(sin ψ)' = cos ψ·ψ'`, and the same for φ —
-/// so that a step evaluates no trigonometric function (they were two thirds of its cost). The
-/// pairs drift off the unit circle by the integrator's own O(h⁴) error, no more.
-type Fast = [f64; 21];
-
-const COS_PSI: usize = 17;
-const SIN_PSI: usize = 18;
-const COS_PHI: usize = 19;
-const SIN_PHI: usize = 20;
+/// Four lanes of `f64`; the run-time integrator's state is five of them (see [`Fast`]).
+type L4 = [f64; 4];
 
 #[inline(always)]
-fn rhs_fast(inv_s4: f64, z: &Fast, shot: &Shot) -> Fast {
-    let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
-    let cphi = z[COS_PHI];
-    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-    let mut d = [0.0; 21];
-    d[..4].copy_from_slice(&profile_equations(cp, sp, c_int, inv_s4, z[3], shot));
-    let psi_rate = d[2];
-    sensitivity_equations(cp, sp, inv_s4, z, shot, &mut d);
-    d[16] = c_int;
-    d[COS_PSI] = -sp * psi_rate;
-    d[SIN_PSI] = cp * psi_rate;
-    d[COS_PHI] = -z[SIN_PHI] * c_int;
-    d[SIN_PHI] = cphi * c_int;
-    d
+fn add4(a: L4, b: L4) -> L4 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
 }
 
 #[inline(always)]
-fn axpy_fast(z: &Fast, h: f64, k: &Fast) -> Fast {
-    let mut out = *z;
-    for i in 0..21 {
-        out[i] += h * k[i];
+fn sub4(a: L4, b: L4) -> L4 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
+}
+
+#[inline(always)]
+fn mul4(a: L4, b: L4) -> L4 {
+    [a[0] * b[0], a[1] * b[1], a[2] * b[2], a[3] * b[3]]
+}
+
+/// `z + h·k`.
+#[inline(always)]
+fn axpy4(z: L4, h: f64, k: L4) -> L4 {
+    add4(z, mul4([h; 4], k))
+}
+
+/// One RK4 combination `z + h/6·(k1 + 2k2 + 2k3 + k4)`.
+#[inline(always)]
+fn combine4(z: L4, h: f64, k: [L4; 4]) -> L4 {
+    let sum = add4(
+        add4(add4(k[0], mul4([2.0; 4], k[1])), mul4([2.0; 4], k[2])),
+        k[3],
+    );
+    add4(z, mul4([h / 6.0; 4], sum))
+}
+
+/// State of the run-time integrator, in lanes of four:
+/// - `p = (x, y, ψ, φ)`: position, tangent angle, and the rest angle φ;
+/// - `t = (cos ψ, sin ψ, cos φ, sin φ)`, carried as variables of their own —
+///   `(cos ψ)' = −sin ψ·ψ'`, `(sin ψ)' = cos ψ·ψ'`, and the same for φ — so that a step
+///   evaluates no trigonometric function. The pairs drift off the unit circle by the
+///   integrator's own O(h⁴) error, no more;
+/// - `sx, sy, sp`: ∂x, ∂y, ∂ψ with respect to `(m₀, F_x, F_y)` in lanes 0–2 (lane 3 stays 0).
+///
+/// The moment is not integrated: `m' = F_x y' − F_y x'` integrates to
+/// `m = m₀ + F_x(y − y₀) − F_y(x − x₀)` (the moment of the contact force about the current
+/// point), and its sensitivities likewise. Runge–Kutta methods keep linear invariants exactly,
+/// so this gives the values integrating `m` would, to rounding.
+///
+/// Every operation on the state is a 4-lane add, subtract or multiply: the AVX build
+/// ([`avx`]) does them as single vector operations, this generic one lane by lane, in the same
+/// order — the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fast {
+    p: L4,
+    t: L4,
+    sx: L4,
+    sy: L4,
+    sp: L4,
+}
+
+/// The profile's part of the right-hand side, shared by [`integrate_fixed`] and
+/// [`integrate_profile`] (so that both give the same bits): `(p', t')`, the moment, and
+/// `(x − x₀, y − y₀)`.
+#[inline(always)]
+fn profile_rhs(inv_s4: f64, p: L4, t: L4, shot: &Shot) -> (L4, L4, f64, [f64; 2]) {
+    let [cp, sp, cphi, sphi] = t;
+    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+    let dx = p[0] - shot.base[0];
+    let dy = p[1] - shot.base[1];
+    let m = shot.m0 + shot.force[0] * dy - shot.force[1] * dx;
+    let psi_rate = c_int + m * inv_s4;
+    let dp = [cp, sp, psi_rate, c_int];
+    let dt = mul4([-sp, cp, -sphi, cphi], [psi_rate, psi_rate, c_int, c_int]);
+    (dp, dt, m, [dx, dy])
+}
+
+/// `∂m/∂(m₀, F_x, F_y)` in lanes 0–2 from the position's sensitivities.
+#[inline(always)]
+fn moment_sensitivity(sx: L4, sy: L4, d: [f64; 2], shot: &Shot) -> L4 {
+    sub4(
+        add4([1.0, d[1], -d[0], 0.0], mul4(sy, [shot.force[0]; 4])),
+        mul4(sx, [shot.force[1]; 4]),
+    )
+}
+
+#[inline(always)]
+fn rhs_fast(inv_s4: f64, z: &Fast, shot: &Shot) -> Fast {
+    let (p, t, _, d) = profile_rhs(inv_s4, z.p, z.t, shot);
+    let sm = moment_sensitivity(z.sx, z.sy, d, shot);
+    Fast {
+        p,
+        t,
+        sx: mul4(z.sp, [-z.t[1]; 4]),
+        sy: mul4(z.sp, [z.t[0]; 4]),
+        sp: mul4(sm, [inv_s4; 4]),
     }
-    out
+}
+
+impl Fast {
+    #[inline(always)]
+    fn axpy(&self, h: f64, k: &Fast) -> Fast {
+        Fast {
+            p: axpy4(self.p, h, k.p),
+            t: axpy4(self.t, h, k.t),
+            sx: axpy4(self.sx, h, k.sx),
+            sy: axpy4(self.sy, h, k.sy),
+            sp: axpy4(self.sp, h, k.sp),
+        }
+    }
 }
 
 #[inline(always)]
 fn inv_s4(s: f64) -> f64 {
     let s2 = s * s;
     1.0 / (s2 * s2)
+}
+
+/// The moment at `p = (x, y, …)`, as [`profile_rhs`] computes it.
+#[inline(always)]
+fn moment_at(p: L4, shot: &Shot) -> f64 {
+    shot.m0 + shot.force[0] * (p[1] - shot.base[1]) - shot.force[1] * (p[0] - shot.base[0])
+}
+
+/// The state at the base.
+fn fast_initial(shot: &Shot) -> Fast {
+    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
+    Fast {
+        p: [shot.base[0], shot.base[1], shot.angle, 0.0],
+        t: [ca, sa, 1.0, 0.0],
+        sx: [0.0; 4],
+        sy: [0.0; 4],
+        sp: [0.0; 4],
+    }
+}
+
+/// The end state from the integrator's state at the contact.
+fn fast_finish(z: &Fast, s_end: f64, shot: &Shot, max_deflection: f64) -> EndState {
+    let (dp, _, m, d) = profile_rhs(inv_s4(s_end), z.p, z.t, shot);
+    let sm = moment_sensitivity(z.sx, z.sy, d, shot);
+    let (cp, sp) = (z.t[0], z.t[1]);
+    let lanes = |v: L4| [v[0], v[1], v[2]];
+    EndState {
+        y: [z.p[0], z.p[1], z.p[2], m],
+        sens: [lanes(z.sx), lanes(z.sy), lanes(z.sp), lanes(sm)],
+        slope: [dp[0], dp[1], dp[2], shot.force[0] * sp - shot.force[1] * cp],
+        rest_angle: z.p[3],
+        max_deflection,
+    }
 }
 
 /// RK4 with `steps` steps geometric in s. Calls `node(σ, y, φ)` at every grid node (for
@@ -197,129 +303,239 @@ pub fn integrate_fixed(
 ) -> EndState {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { integrate_fixed_avx2(shot, steps, node) };
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked just above).
+            return unsafe { avx::integrate_fixed(shot, steps, node) };
         }
     }
     integrate_fixed_body(shot, steps, node)
 }
 
-/// [`integrate_fixed`] compiled for AVX2 (wider vectors for the 21 state components; the same
-/// operations in the same order, so the same results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn integrate_fixed_avx2(
-    shot: &Shot,
-    steps: usize,
-    node: impl FnMut(f64, &[f64; DIM], f64),
-) -> EndState {
-    integrate_fixed_body(shot, steps, node)
-}
-
-#[inline(always)]
 fn integrate_fixed_body(
     shot: &Shot,
     steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM], f64),
 ) -> EndState {
-    let mut z = [0.0; 21];
-    z[..17].copy_from_slice(&initial(shot));
-    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
-    z[COS_PSI] = ca;
-    z[SIN_PSI] = sa;
-    z[COS_PHI] = 1.0;
+    let mut z = fast_initial(shot);
     let s_end = 1.0 - shot.sigma_end;
     // Ratio between consecutive s nodes.
     let ratio = s_end.powf(1.0 / steps as f64);
     let mut s = 1.0;
     let mut max_def: f64 = 0.0;
-    node(0.0, &[z[0], z[1], z[2], z[3]], z[16]);
+    let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
+    node(0.0, &profile(z.p), z.p[3]);
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         // h in σ (s decreases as σ grows).
         let h = s - s_next;
         let k1 = rhs_fast(inv_s4(s), &z, shot);
         let w_mid = inv_s4(s - 0.5 * h);
-        let k2 = rhs_fast(w_mid, &axpy_fast(&z, 0.5 * h, &k1), shot);
-        let k3 = rhs_fast(w_mid, &axpy_fast(&z, 0.5 * h, &k2), shot);
-        let k4 = rhs_fast(inv_s4(s_next), &axpy_fast(&z, h, &k3), shot);
-        for i in 0..21 {
-            z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let k2 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k1), shot);
+        let k3 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k2), shot);
+        let k4 = rhs_fast(inv_s4(s_next), &z.axpy(h, &k3), shot);
+        z = Fast {
+            p: combine4(z.p, h, [k1.p, k2.p, k3.p, k4.p]),
+            t: combine4(z.t, h, [k1.t, k2.t, k3.t, k4.t]),
+            sx: combine4(z.sx, h, [k1.sx, k2.sx, k3.sx, k4.sx]),
+            sy: combine4(z.sy, h, [k1.sy, k2.sy, k3.sy, k4.sy]),
+            sp: combine4(z.sp, h, [k1.sp, k2.sp, k3.sp, k4.sp]),
+        };
         s = s_next;
-        max_def = max_def.max((z[2] - shot.angle - z[16]).abs());
-        node(1.0 - s, &[z[0], z[1], z[2], z[3]], z[16]);
+        max_def = max_def.max((z.p[2] - shot.angle - z.p[3]).abs());
+        node(1.0 - s, &profile(z.p), z.p[3]);
     }
-    let d = rhs_fast(inv_s4(s_end), &z, shot);
-    let mut full = [0.0; 17];
-    full.copy_from_slice(&z[..17]);
-    finish_with(&full, [d[0], d[1], d[2], d[3]], max_def)
+    fast_finish(&z, s_end, shot, max_def)
 }
 
-/// The profile alone: RK4 on the same grid as [`integrate_fixed`] for `(x, y, ψ, m)` without
-/// sensitivities (a third of the work), calling `node(σ, y)` at every grid node; returns the end
-/// state. Same operations on these components as [`integrate_fixed`], so the same values.
+/// [`integrate_fixed`] with the state in AVX registers: the operations of the generic build
+/// (adds, subtracts and multiplies, never fused), four lanes at a time.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{fast_finish, fast_initial, inv_s4, moment_at, EndState, Fast, Shot, DIM, L4};
+    use std::arch::x86_64::*;
+
+    #[derive(Clone, Copy)]
+    struct V {
+        p: __m256d,
+        t: __m256d,
+        sx: __m256d,
+        sy: __m256d,
+        sp: __m256d,
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn lanes(v: __m256d) -> L4 {
+        let mut out = [0.0; 4];
+        // SAFETY: `out` holds four f64; the store is unaligned.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn load(l: L4) -> __m256d {
+        _mm256_setr_pd(l[0], l[1], l[2], l[3])
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn rhs(inv_s4: f64, z: &V, shot: &Shot) -> V {
+        // The scalar part, exactly as `profile_rhs`.
+        let [x, y, _, _] = lanes(z.p);
+        let [cp, sp, cphi, sphi] = lanes(z.t);
+        let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+        let dx = x - shot.base[0];
+        let dy = y - shot.base[1];
+        let m = shot.m0 + shot.force[0] * dy - shot.force[1] * dx;
+        let psi_rate = c_int + m * inv_s4;
+        let dp = _mm256_setr_pd(cp, sp, psi_rate, c_int);
+        let dt = _mm256_mul_pd(
+            _mm256_setr_pd(-sp, cp, -sphi, cphi),
+            _mm256_setr_pd(psi_rate, psi_rate, c_int, c_int),
+        );
+        let sm = _mm256_sub_pd(
+            _mm256_add_pd(
+                _mm256_setr_pd(1.0, dy, -dx, 0.0),
+                _mm256_mul_pd(z.sy, _mm256_set1_pd(shot.force[0])),
+            ),
+            _mm256_mul_pd(z.sx, _mm256_set1_pd(shot.force[1])),
+        );
+        V {
+            p: dp,
+            t: dt,
+            sx: _mm256_mul_pd(z.sp, _mm256_set1_pd(-sp)),
+            sy: _mm256_mul_pd(z.sp, _mm256_set1_pd(cp)),
+            sp: _mm256_mul_pd(sm, _mm256_set1_pd(inv_s4)),
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn axpy1(z: __m256d, h: __m256d, k: __m256d) -> __m256d {
+        _mm256_add_pd(z, _mm256_mul_pd(h, k))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn axpy(z: &V, h: f64, k: &V) -> V {
+        let h = _mm256_set1_pd(h);
+        V {
+            p: axpy1(z.p, h, k.p),
+            t: axpy1(z.t, h, k.t),
+            sx: axpy1(z.sx, h, k.sx),
+            sy: axpy1(z.sy, h, k.sy),
+            sp: axpy1(z.sp, h, k.sp),
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn combine1(z: __m256d, h6: __m256d, k: [__m256d; 4]) -> __m256d {
+        let two = _mm256_set1_pd(2.0);
+        let sum = _mm256_add_pd(
+            _mm256_add_pd(
+                _mm256_add_pd(k[0], _mm256_mul_pd(two, k[1])),
+                _mm256_mul_pd(two, k[2]),
+            ),
+            k[3],
+        );
+        _mm256_add_pd(z, _mm256_mul_pd(h6, sum))
+    }
+
+    /// See [`super::integrate_fixed`].
+    #[target_feature(enable = "avx")]
+    pub(super) fn integrate_fixed(
+        shot: &Shot,
+        steps: usize,
+        mut node: impl FnMut(f64, &[f64; DIM], f64),
+    ) -> EndState {
+        let z0 = fast_initial(shot);
+        let mut z = V {
+            p: load(z0.p),
+            t: load(z0.t),
+            sx: load(z0.sx),
+            sy: load(z0.sy),
+            sp: load(z0.sp),
+        };
+        let s_end = 1.0 - shot.sigma_end;
+        let ratio = s_end.powf(1.0 / steps as f64);
+        let mut s = 1.0;
+        let mut max_def: f64 = 0.0;
+        let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
+        node(0.0, &profile(z0.p), z0.p[3]);
+        for k in 0..steps {
+            let s_next = if k + 1 == steps { s_end } else { s * ratio };
+            let h = s - s_next;
+            let k1 = rhs(inv_s4(s), &z, shot);
+            let w_mid = inv_s4(s - 0.5 * h);
+            let k2 = rhs(w_mid, &axpy(&z, 0.5 * h, &k1), shot);
+            let k3 = rhs(w_mid, &axpy(&z, 0.5 * h, &k2), shot);
+            let k4 = rhs(inv_s4(s_next), &axpy(&z, h, &k3), shot);
+            let h6 = _mm256_set1_pd(h / 6.0);
+            z = V {
+                p: combine1(z.p, h6, [k1.p, k2.p, k3.p, k4.p]),
+                t: combine1(z.t, h6, [k1.t, k2.t, k3.t, k4.t]),
+                sx: combine1(z.sx, h6, [k1.sx, k2.sx, k3.sx, k4.sx]),
+                sy: combine1(z.sy, h6, [k1.sy, k2.sy, k3.sy, k4.sy]),
+                sp: combine1(z.sp, h6, [k1.sp, k2.sp, k3.sp, k4.sp]),
+            };
+            s = s_next;
+            let p = lanes(z.p);
+            max_def = max_def.max((p[2] - shot.angle - p[3]).abs());
+            node(1.0 - s, &profile(p), p[3]);
+        }
+        let z = Fast {
+            p: lanes(z.p),
+            t: lanes(z.t),
+            sx: lanes(z.sx),
+            sy: lanes(z.sy),
+            sp: lanes(z.sp),
+        };
+        fast_finish(&z, s_end, shot, max_def)
+    }
+}
+
+/// The profile alone: RK4 on the same grid as [`integrate_fixed`] for `(x, y, ψ)` without
+/// sensitivities (a third of the work), the moment taken from the position as there, calling
+/// `node(σ, y)` at every grid node; returns the end state. Same operations on these components
+/// as [`integrate_fixed`], so the same values.
 pub fn integrate_profile(
     shot: &Shot,
     steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM]),
 ) -> [f64; DIM] {
-    // (x, y, ψ, m, cos ψ, sin ψ, cos φ, sin φ)
-    #[inline(always)]
-    fn f(inv_s4: f64, z: &[f64; 8], shot: &Shot) -> [f64; 8] {
-        let (cp, sp, cphi) = (z[4], z[5], z[6]);
-        let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-        let [dx, dy, psi_rate, dm] = profile_equations(cp, sp, c_int, inv_s4, z[3], shot);
-        [
-            dx,
-            dy,
-            psi_rate,
-            dm,
-            -sp * psi_rate,
-            cp * psi_rate,
-            -z[7] * c_int,
-            cphi * c_int,
-        ]
-    }
-    #[inline(always)]
-    fn axpy8(z: &[f64; 8], h: f64, k: &[f64; 8]) -> [f64; 8] {
-        let mut out = *z;
-        for i in 0..8 {
-            out[i] += h * k[i];
-        }
-        out
-    }
-    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
-    let mut z = [
-        shot.base[0],
-        shot.base[1],
-        shot.angle,
-        shot.m0,
-        ca,
-        sa,
-        1.0,
-        0.0,
-    ];
+    let z0 = fast_initial(shot);
+    let (mut p, mut t) = (z0.p, z0.t);
     let s_end = 1.0 - shot.sigma_end;
     let ratio = s_end.powf(1.0 / steps as f64);
     let mut s = 1.0;
-    node(0.0, &[z[0], z[1], z[2], z[3]]);
+    let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
+    node(0.0, &profile(p));
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         let h = s - s_next;
-        let k1 = f(inv_s4(s), &z, shot);
+        let k1 = profile_rhs(inv_s4(s), p, t, shot);
         let w_mid = inv_s4(s - 0.5 * h);
-        let k2 = f(w_mid, &axpy8(&z, 0.5 * h, &k1), shot);
-        let k3 = f(w_mid, &axpy8(&z, 0.5 * h, &k2), shot);
-        let k4 = f(inv_s4(s_next), &axpy8(&z, h, &k3), shot);
-        for i in 0..8 {
-            z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let k2 = profile_rhs(
+            w_mid,
+            axpy4(p, 0.5 * h, k1.0),
+            axpy4(t, 0.5 * h, k1.1),
+            shot,
+        );
+        let k3 = profile_rhs(
+            w_mid,
+            axpy4(p, 0.5 * h, k2.0),
+            axpy4(t, 0.5 * h, k2.1),
+            shot,
+        );
+        let k4 = profile_rhs(inv_s4(s_next), axpy4(p, h, k3.0), axpy4(t, h, k3.1), shot);
+        p = combine4(p, h, [k1.0, k2.0, k3.0, k4.0]);
+        t = combine4(t, h, [k1.1, k2.1, k3.1, k4.1]);
         s = s_next;
-        node(1.0 - s, &[z[0], z[1], z[2], z[3]]);
+        node(1.0 - s, &profile(p));
     }
-    [z[0], z[1], z[2], z[3]]
+    profile(p)
 }
 
 /// Dormand–Prince 5(4) with relative and absolute tolerance `tol` on every component, the
@@ -495,6 +711,27 @@ mod tests {
         }
         // Fourth order: 4.5e-5, 2.7e-6, 1.6e-7, 1.0e-8 at 16…128 steps.
         assert!(last < 2e-8);
+    }
+
+    /// The run-time integrator takes the moment and its sensitivities from the position (an
+    /// invariant of the ODE); the reference integrates them. Both agree to the fixed grid's
+    /// own fourth-order error, on the slope too.
+    #[test]
+    fn algebraic_moment_matches_the_integrated_one() {
+        let r = integrate_adaptive(&shot(), 1e-13);
+        let f = integrate_fixed(&shot(), 128, |_, _, _| {});
+        for c in 0..DIM {
+            assert!((f.slope[c] - r.slope[c]).abs() < 1e-7, "slope {c}");
+            for p in 0..3 {
+                let (a, b) = (f.sens[c][p], r.sens[c][p]);
+                assert!(
+                    (a - b).abs() < 1e-7 * (1.0 + b.abs()),
+                    "S[{c}][{p}] {a} vs {b}"
+                );
+            }
+        }
+        assert!((f.y[3] - r.y[3]).abs() < 1e-9, "m {} vs {}", f.y[3], r.y[3]);
+        assert!((f.rest_angle - r.rest_angle).abs() < 1e-9);
     }
 
     #[test]
