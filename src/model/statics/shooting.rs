@@ -321,6 +321,8 @@ fn integrate_fixed_body(
     // Ratio between consecutive s nodes.
     let ratio = s_end.powf(1.0 / steps as f64);
     let mut s = 1.0;
+    // 1/s⁴ at s, carried from one step's end to the next's start.
+    let mut w = inv_s4(s);
     let mut max_def: f64 = 0.0;
     let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
     node(0.0, &profile(z.p), z.p[3]);
@@ -328,11 +330,12 @@ fn integrate_fixed_body(
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         // h in σ (s decreases as σ grows).
         let h = s - s_next;
-        let k1 = rhs_fast(inv_s4(s), &z, shot);
+        let w_next = inv_s4(s_next);
+        let k1 = rhs_fast(w, &z, shot);
         let w_mid = inv_s4(s - 0.5 * h);
         let k2 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k1), shot);
         let k3 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k2), shot);
-        let k4 = rhs_fast(inv_s4(s_next), &z.axpy(h, &k3), shot);
+        let k4 = rhs_fast(w_next, &z.axpy(h, &k3), shot);
         z = Fast {
             p: combine4(z.p, h, [k1.p, k2.p, k3.p, k4.p]),
             t: combine4(z.t, h, [k1.t, k2.t, k3.t, k4.t]),
@@ -341,6 +344,7 @@ fn integrate_fixed_body(
             sp: combine4(z.sp, h, [k1.sp, k2.sp, k3.sp, k4.sp]),
         };
         s = s_next;
+        w = w_next;
         max_def = max_def.max((z.p[2] - shot.angle - z.p[3]).abs());
         node(1.0 - s, &profile(z.p), z.p[3]);
     }
@@ -378,12 +382,17 @@ mod avx {
         _mm256_setr_pd(l[0], l[1], l[2], l[3])
     }
 
+    /// `(p', t')` and `(x − x₀, y − y₀)`: the scalar part exactly as `profile_rhs`.
     #[inline]
     #[target_feature(enable = "avx")]
-    fn rhs(inv_s4: f64, z: &V, shot: &Shot) -> V {
-        // The scalar part, exactly as `profile_rhs`.
-        let [x, y, _, _] = lanes(z.p);
-        let [cp, sp, cphi, sphi] = lanes(z.t);
+    fn profile_rhs(
+        inv_s4: f64,
+        p: __m256d,
+        t: __m256d,
+        shot: &Shot,
+    ) -> (__m256d, __m256d, [f64; 2]) {
+        let [x, y, _, _] = lanes(p);
+        let [cp, sp, cphi, sphi] = lanes(t);
         let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
         let dx = x - shot.base[0];
         let dy = y - shot.base[1];
@@ -394,6 +403,14 @@ mod avx {
             _mm256_setr_pd(-sp, cp, -sphi, cphi),
             _mm256_setr_pd(psi_rate, psi_rate, c_int, c_int),
         );
+        (dp, dt, [dx, dy])
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn rhs(inv_s4: f64, z: &V, shot: &Shot) -> V {
+        let (dp, dt, [dx, dy]) = profile_rhs(inv_s4, z.p, z.t, shot);
+        let [cp, sp, _, _] = lanes(z.t);
         let sm = _mm256_sub_pd(
             _mm256_add_pd(
                 _mm256_setr_pd(1.0, dy, -dx, 0.0),
@@ -461,17 +478,20 @@ mod avx {
         let s_end = 1.0 - shot.sigma_end;
         let ratio = s_end.powf(1.0 / steps as f64);
         let mut s = 1.0;
+        // 1/s⁴ at s, carried from one step's end to the next's start.
+        let mut w = inv_s4(s);
         let mut max_def: f64 = 0.0;
         let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
         node(0.0, &profile(z0.p), z0.p[3]);
         for k in 0..steps {
             let s_next = if k + 1 == steps { s_end } else { s * ratio };
             let h = s - s_next;
-            let k1 = rhs(inv_s4(s), &z, shot);
+            let w_next = inv_s4(s_next);
+            let k1 = rhs(w, &z, shot);
             let w_mid = inv_s4(s - 0.5 * h);
             let k2 = rhs(w_mid, &axpy(&z, 0.5 * h, &k1), shot);
             let k3 = rhs(w_mid, &axpy(&z, 0.5 * h, &k2), shot);
-            let k4 = rhs(inv_s4(s_next), &axpy(&z, h, &k3), shot);
+            let k4 = rhs(w_next, &axpy(&z, h, &k3), shot);
             let h6 = _mm256_set1_pd(h / 6.0);
             z = V {
                 p: combine1(z.p, h6, [k1.p, k2.p, k3.p, k4.p]),
@@ -481,6 +501,7 @@ mod avx {
                 sp: combine1(z.sp, h6, [k1.sp, k2.sp, k3.sp, k4.sp]),
             };
             s = s_next;
+            w = w_next;
             let p = lanes(z.p);
             max_def = max_def.max((p[2] - shot.angle - p[3]).abs());
             node(1.0 - s, &profile(p), p[3]);
@@ -494,6 +515,42 @@ mod avx {
         };
         fast_finish(&z, s_end, shot, max_def)
     }
+
+    /// See [`super::integrate_profile`].
+    #[target_feature(enable = "avx")]
+    pub(super) fn integrate_profile(
+        shot: &Shot,
+        steps: usize,
+        mut node: impl FnMut(f64, &[f64; DIM]),
+    ) -> [f64; DIM] {
+        let z0 = fast_initial(shot);
+        let (mut p, mut t) = (load(z0.p), load(z0.t));
+        let s_end = 1.0 - shot.sigma_end;
+        let ratio = s_end.powf(1.0 / steps as f64);
+        let mut s = 1.0;
+        // 1/s⁴ at s, carried from one step's end to the next's start.
+        let mut w = inv_s4(s);
+        let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
+        node(0.0, &profile(z0.p));
+        for k in 0..steps {
+            let s_next = if k + 1 == steps { s_end } else { s * ratio };
+            let h = s - s_next;
+            let w_next = inv_s4(s_next);
+            let (hh, hf) = (_mm256_set1_pd(0.5 * h), _mm256_set1_pd(h));
+            let k1 = profile_rhs(w, p, t, shot);
+            let w_mid = inv_s4(s - 0.5 * h);
+            let k2 = profile_rhs(w_mid, axpy1(p, hh, k1.0), axpy1(t, hh, k1.1), shot);
+            let k3 = profile_rhs(w_mid, axpy1(p, hh, k2.0), axpy1(t, hh, k2.1), shot);
+            let k4 = profile_rhs(w_next, axpy1(p, hf, k3.0), axpy1(t, hf, k3.1), shot);
+            let h6 = _mm256_set1_pd(h / 6.0);
+            p = combine1(p, h6, [k1.0, k2.0, k3.0, k4.0]);
+            t = combine1(t, h6, [k1.1, k2.1, k3.1, k4.1]);
+            s = s_next;
+            w = w_next;
+            node(1.0 - s, &profile(lanes(p)));
+        }
+        profile(lanes(p))
+    }
 }
 
 /// The profile alone: RK4 on the same grid as [`integrate_fixed`] for `(x, y, ψ)` without
@@ -503,6 +560,21 @@ mod avx {
 pub fn integrate_profile(
     shot: &Shot,
     steps: usize,
+    node: impl FnMut(f64, &[f64; DIM]),
+) -> [f64; DIM] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked just above).
+            return unsafe { avx::integrate_profile(shot, steps, node) };
+        }
+    }
+    integrate_profile_body(shot, steps, node)
+}
+
+fn integrate_profile_body(
+    shot: &Shot,
+    steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM]),
 ) -> [f64; DIM] {
     let z0 = fast_initial(shot);
@@ -510,12 +582,15 @@ pub fn integrate_profile(
     let s_end = 1.0 - shot.sigma_end;
     let ratio = s_end.powf(1.0 / steps as f64);
     let mut s = 1.0;
+    // 1/s⁴ at s, carried from one step's end to the next's start.
+    let mut w = inv_s4(s);
     let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
     node(0.0, &profile(p));
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         let h = s - s_next;
-        let k1 = profile_rhs(inv_s4(s), p, t, shot);
+        let w_next = inv_s4(s_next);
+        let k1 = profile_rhs(w, p, t, shot);
         let w_mid = inv_s4(s - 0.5 * h);
         let k2 = profile_rhs(
             w_mid,
@@ -529,10 +604,11 @@ pub fn integrate_profile(
             axpy4(t, 0.5 * h, k2.1),
             shot,
         );
-        let k4 = profile_rhs(inv_s4(s_next), axpy4(p, h, k3.0), axpy4(t, h, k3.1), shot);
+        let k4 = profile_rhs(w_next, axpy4(p, h, k3.0), axpy4(t, h, k3.1), shot);
         p = combine4(p, h, [k1.0, k2.0, k3.0, k4.0]);
         t = combine4(t, h, [k1.1, k2.1, k3.1, k4.1]);
         s = s_next;
+        w = w_next;
         node(1.0 - s, &profile(p));
     }
     profile(p)
@@ -678,6 +754,10 @@ mod tests {
             let a = integrate_fixed(&shot(), steps, |_, _, _| {});
             let b = integrate_fixed_body(&shot(), steps, |_, _, _| {});
             assert_eq!(a, b);
+            let mut nodes = (Vec::new(), Vec::new());
+            let c = integrate_profile(&shot(), steps, |_, y| nodes.0.push(*y));
+            let d = integrate_profile_body(&shot(), steps, |_, y| nodes.1.push(*y));
+            assert_eq!((c, &nodes.0), (d, &nodes.1));
         }
     }
 
