@@ -145,8 +145,76 @@ pub fn grid_node(k: usize, n: usize, sigma_end: f64) -> f64 {
     1.0 - s_end.powf(k as f64 / n as f64)
 }
 
-/// Four lanes of `f64`; the run-time integrator's state is five of them (see [`Fast`]).
+/// The profile part of the run-time integrator's state: `(x, y, ψ, m)`, then
+/// (cos ψ, sin ψ) and the rest angle φ with (cos φ, sin φ), carried as variables of their own —
+/// `(cos ψ)' = −sin ψ·ψ'`, `(sin ψ)' = cos ψ·ψ'`, and the same for φ — so that a step evaluates
+/// no trigonometric function (they were two thirds of its cost). The pairs drift off the unit
+/// circle by the integrator's own O(h⁴) error, no more.
+///
+/// It stays scalar: each RK4 stage waits on the previous one through ψ' and m, and packing these
+/// into vectors only lengthens that chain (lane extracts and inserts). The sensitivities, which
+/// nothing in the profile waits on, go in vectors ([`Sens`]).
+type Prof = [f64; 9];
+
+const X: usize = 0;
+const Y: usize = 1;
+const PSI: usize = 2;
+const M: usize = 3;
+const COS_PSI: usize = 4;
+const SIN_PSI: usize = 5;
+const PHI: usize = 6;
+const COS_PHI: usize = 7;
+const SIN_PHI: usize = 8;
+
+/// `Prof'`: [`profile_equations`], the (cos, sin) pairs and φ' = c_int.
+#[inline(always)]
+fn profile_rhs(inv_s4: f64, z: &Prof, shot: &Shot) -> Prof {
+    let (cp, sp, cphi) = (z[COS_PSI], z[SIN_PSI], z[COS_PHI]);
+    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
+    let [dx, dy, psi_rate, dm] = profile_equations(cp, sp, c_int, inv_s4, z[M], shot);
+    [
+        dx,
+        dy,
+        psi_rate,
+        dm,
+        -sp * psi_rate,
+        cp * psi_rate,
+        c_int,
+        -z[SIN_PHI] * c_int,
+        cphi * c_int,
+    ]
+}
+
+#[inline(always)]
+fn prof_axpy(z: &Prof, h: f64, k: &Prof) -> Prof {
+    let mut out = *z;
+    for i in 0..9 {
+        out[i] += h * k[i];
+    }
+    out
+}
+
+/// One RK4 combination `z + h/6·(k1 + 2k2 + 2k3 + k4)`, component by component.
+#[inline(always)]
+fn prof_combine(z: &mut Prof, h: f64, k: [&Prof; 4]) {
+    for i in 0..9 {
+        z[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+    }
+}
+
+/// Four lanes of `f64`.
 type L4 = [f64; 4];
+
+/// The sensitivities ∂(x, y, ψ, m)/∂(m₀, F_x, F_y): one vector per component, the parameters in
+/// lanes 0–2 (lane 3 stays 0). The AVX build ([`avx`]) steps each as one 4-wide vector, the
+/// generic build lane by lane with the same operations in the same order: the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sens {
+    x: L4,
+    y: L4,
+    psi: L4,
+    m: L4,
+}
 
 #[inline(always)]
 fn add4(a: L4, b: L4) -> L4 {
@@ -169,7 +237,7 @@ fn axpy4(z: L4, h: f64, k: L4) -> L4 {
     add4(z, mul4([h; 4], k))
 }
 
-/// One RK4 combination `z + h/6·(k1 + 2k2 + 2k3 + k4)`.
+/// `z + h/6·(k1 + 2k2 + 2k3 + k4)`.
 #[inline(always)]
 fn combine4(z: L4, h: f64, k: [L4; 4]) -> L4 {
     let sum = add4(
@@ -179,78 +247,39 @@ fn combine4(z: L4, h: f64, k: [L4; 4]) -> L4 {
     add4(z, mul4([h / 6.0; 4], sum))
 }
 
-/// State of the run-time integrator, in lanes of four:
-/// - `p = (x, y, ψ, φ)`: position, tangent angle, and the rest angle φ;
-/// - `t = (cos ψ, sin ψ, cos φ, sin φ)`, carried as variables of their own —
-///   `(cos ψ)' = −sin ψ·ψ'`, `(sin ψ)' = cos ψ·ψ'`, and the same for φ — so that a step
-///   evaluates no trigonometric function. The pairs drift off the unit circle by the
-///   integrator's own O(h⁴) error, no more;
-/// - `sx, sy, sp`: ∂x, ∂y, ∂ψ with respect to `(m₀, F_x, F_y)` in lanes 0–2 (lane 3 stays 0).
-///
-/// The moment is not integrated: `m' = F_x y' − F_y x'` integrates to
-/// `m = m₀ + F_x(y − y₀) − F_y(x − x₀)` (the moment of the contact force about the current
-/// point), and its sensitivities likewise. Runge–Kutta methods keep linear invariants exactly,
-/// so this gives the values integrating `m` would, to rounding.
-///
-/// Every operation on the state is a 4-lane add, subtract or multiply: the AVX build
-/// ([`avx`]) does them as single vector operations, this generic one lane by lane, in the same
-/// order — the same bits.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Fast {
-    p: L4,
-    t: L4,
-    sx: L4,
-    sy: L4,
-    sp: L4,
-}
-
-/// The profile's part of the right-hand side, shared by [`integrate_fixed`] and
-/// [`integrate_profile`] (so that both give the same bits): `(p', t')`, the moment, and
-/// `(x − x₀, y − y₀)`.
+/// The variational equations `S' = (∂f/∂y)S + ∂f/∂p` (the same operations as
+/// [`sensitivity_equations`]).
 #[inline(always)]
-fn profile_rhs(inv_s4: f64, p: L4, t: L4, shot: &Shot) -> (L4, L4, f64, [f64; 2]) {
-    let [cp, sp, cphi, sphi] = t;
-    let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-    let dx = p[0] - shot.base[0];
-    let dy = p[1] - shot.base[1];
-    let m = shot.m0 + shot.force[0] * dy - shot.force[1] * dx;
-    let psi_rate = c_int + m * inv_s4;
-    let dp = [cp, sp, psi_rate, c_int];
-    let dt = mul4([-sp, cp, -sphi, cphi], [psi_rate, psi_rate, c_int, c_int]);
-    (dp, dt, m, [dx, dy])
-}
-
-/// `∂m/∂(m₀, F_x, F_y)` in lanes 0–2 from the position's sensitivities.
-#[inline(always)]
-fn moment_sensitivity(sx: L4, sy: L4, d: [f64; 2], shot: &Shot) -> L4 {
-    sub4(
-        add4([1.0, d[1], -d[0], 0.0], mul4(sy, [shot.force[0]; 4])),
-        mul4(sx, [shot.force[1]; 4]),
-    )
-}
-
-#[inline(always)]
-fn rhs_fast(inv_s4: f64, z: &Fast, shot: &Shot) -> Fast {
-    let (p, t, _, d) = profile_rhs(inv_s4, z.p, z.t, shot);
-    let sm = moment_sensitivity(z.sx, z.sy, d, shot);
-    Fast {
-        p,
-        t,
-        sx: mul4(z.sp, [-z.t[1]; 4]),
-        sy: mul4(z.sp, [z.t[0]; 4]),
-        sp: mul4(sm, [inv_s4; 4]),
+fn sens_rhs(inv_s4: f64, z: &Prof, s: &Sens, shot: &Shot) -> Sens {
+    let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
+    let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
+    Sens {
+        x: mul4([-sp; 4], s.psi),
+        y: mul4([cp; 4], s.psi),
+        psi: mul4(s.m, [inv_s4; 4]),
+        // ∂m'/∂F_x = sin ψ, ∂m'/∂F_y = −cos ψ.
+        m: sub4(mul4([dm_dpsi; 4], s.psi), [0.0, -sp, cp, 0.0]),
     }
 }
 
-impl Fast {
+impl Sens {
     #[inline(always)]
-    fn axpy(&self, h: f64, k: &Fast) -> Fast {
-        Fast {
-            p: axpy4(self.p, h, k.p),
-            t: axpy4(self.t, h, k.t),
-            sx: axpy4(self.sx, h, k.sx),
-            sy: axpy4(self.sy, h, k.sy),
-            sp: axpy4(self.sp, h, k.sp),
+    fn axpy(&self, h: f64, k: &Sens) -> Sens {
+        Sens {
+            x: axpy4(self.x, h, k.x),
+            y: axpy4(self.y, h, k.y),
+            psi: axpy4(self.psi, h, k.psi),
+            m: axpy4(self.m, h, k.m),
+        }
+    }
+
+    #[inline(always)]
+    fn combine(&self, h: f64, k: [&Sens; 4]) -> Sens {
+        Sens {
+            x: combine4(self.x, h, [k[0].x, k[1].x, k[2].x, k[3].x]),
+            y: combine4(self.y, h, [k[0].y, k[1].y, k[2].y, k[3].y]),
+            psi: combine4(self.psi, h, [k[0].psi, k[1].psi, k[2].psi, k[3].psi]),
+            m: combine4(self.m, h, [k[0].m, k[1].m, k[2].m, k[3].m]),
         }
     }
 }
@@ -261,41 +290,43 @@ fn inv_s4(s: f64) -> f64 {
     1.0 / (s2 * s2)
 }
 
-/// The moment at `p = (x, y, …)`, as [`profile_rhs`] computes it.
-#[inline(always)]
-fn moment_at(p: L4, shot: &Shot) -> f64 {
-    shot.m0 + shot.force[0] * (p[1] - shot.base[1]) - shot.force[1] * (p[0] - shot.base[0])
+/// The profile at the base.
+fn prof_initial(shot: &Shot) -> Prof {
+    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
+    let mut z = [0.0; 9];
+    z[X] = shot.base[0];
+    z[Y] = shot.base[1];
+    z[PSI] = shot.angle;
+    z[M] = shot.m0;
+    z[COS_PSI] = ca;
+    z[SIN_PSI] = sa;
+    z[COS_PHI] = 1.0;
+    z
 }
 
-/// The state at the base.
-fn fast_initial(shot: &Shot) -> Fast {
-    let (sa, ca) = crate::model::trig::sin_cos(shot.angle);
-    Fast {
-        p: [shot.base[0], shot.base[1], shot.angle, 0.0],
-        t: [ca, sa, 1.0, 0.0],
-        sx: [0.0; 4],
-        sy: [0.0; 4],
-        sp: [0.0; 4],
-    }
-}
+/// The sensitivities at the base: only ∂m/∂m₀ = 1.
+const SENS_INITIAL: Sens = Sens {
+    x: [0.0; 4],
+    y: [0.0; 4],
+    psi: [0.0; 4],
+    m: [1.0, 0.0, 0.0, 0.0],
+};
 
 /// The end state from the integrator's state at the contact.
-fn fast_finish(z: &Fast, s_end: f64, shot: &Shot, max_deflection: f64) -> EndState {
-    let (dp, _, m, d) = profile_rhs(inv_s4(s_end), z.p, z.t, shot);
-    let sm = moment_sensitivity(z.sx, z.sy, d, shot);
-    let (cp, sp) = (z.t[0], z.t[1]);
+fn finish_fast(z: &Prof, s: &Sens, s_end: f64, shot: &Shot, max_deflection: f64) -> EndState {
+    let d = profile_rhs(inv_s4(s_end), z, shot);
     let lanes = |v: L4| [v[0], v[1], v[2]];
     EndState {
-        y: [z.p[0], z.p[1], z.p[2], m],
-        sens: [lanes(z.sx), lanes(z.sy), lanes(z.sp), lanes(sm)],
-        slope: [dp[0], dp[1], dp[2], shot.force[0] * sp - shot.force[1] * cp],
-        rest_angle: z.p[3],
+        y: [z[X], z[Y], z[PSI], z[M]],
+        sens: [lanes(s.x), lanes(s.y), lanes(s.psi), lanes(s.m)],
+        slope: [d[X], d[Y], d[PSI], d[M]],
+        rest_angle: z[PHI],
         max_deflection,
     }
 }
 
 /// RK4 with `steps` steps geometric in s. Calls `node(σ, y, φ)` at every grid node (for
-/// profiles). Evaluates no trigonometric function inside the loop (see [`Fast`]).
+/// profiles). Evaluates no trigonometric function inside the loop (see [`Prof`]).
 pub fn integrate_fixed(
     shot: &Shot,
     steps: usize,
@@ -316,7 +347,8 @@ fn integrate_fixed_body(
     steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM], f64),
 ) -> EndState {
-    let mut z = fast_initial(shot);
+    let mut z = prof_initial(shot);
+    let mut sv = SENS_INITIAL;
     let s_end = 1.0 - shot.sigma_end;
     // Ratio between consecutive s nodes.
     let ratio = s_end.powf(1.0 / steps as f64);
@@ -324,47 +356,50 @@ fn integrate_fixed_body(
     // 1/s⁴ at s, carried from one step's end to the next's start.
     let mut w = inv_s4(s);
     let mut max_def: f64 = 0.0;
-    let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
-    node(0.0, &profile(z.p), z.p[3]);
+    node(0.0, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         // h in σ (s decreases as σ grows).
         let h = s - s_next;
         let w_next = inv_s4(s_next);
-        let k1 = rhs_fast(w, &z, shot);
         let w_mid = inv_s4(s - 0.5 * h);
-        let k2 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k1), shot);
-        let k3 = rhs_fast(w_mid, &z.axpy(0.5 * h, &k2), shot);
-        let k4 = rhs_fast(w_next, &z.axpy(h, &k3), shot);
-        z = Fast {
-            p: combine4(z.p, h, [k1.p, k2.p, k3.p, k4.p]),
-            t: combine4(z.t, h, [k1.t, k2.t, k3.t, k4.t]),
-            sx: combine4(z.sx, h, [k1.sx, k2.sx, k3.sx, k4.sx]),
-            sy: combine4(z.sy, h, [k1.sy, k2.sy, k3.sy, k4.sy]),
-            sp: combine4(z.sp, h, [k1.sp, k2.sp, k3.sp, k4.sp]),
-        };
+        let k1 = profile_rhs(w, &z, shot);
+        let l1 = sens_rhs(w, &z, &sv, shot);
+        let z2 = prof_axpy(&z, 0.5 * h, &k1);
+        let k2 = profile_rhs(w_mid, &z2, shot);
+        let l2 = sens_rhs(w_mid, &z2, &sv.axpy(0.5 * h, &l1), shot);
+        let z3 = prof_axpy(&z, 0.5 * h, &k2);
+        let k3 = profile_rhs(w_mid, &z3, shot);
+        let l3 = sens_rhs(w_mid, &z3, &sv.axpy(0.5 * h, &l2), shot);
+        let z4 = prof_axpy(&z, h, &k3);
+        let k4 = profile_rhs(w_next, &z4, shot);
+        let l4 = sens_rhs(w_next, &z4, &sv.axpy(h, &l3), shot);
+        prof_combine(&mut z, h, [&k1, &k2, &k3, &k4]);
+        sv = sv.combine(h, [&l1, &l2, &l3, &l4]);
         s = s_next;
         w = w_next;
-        max_def = max_def.max((z.p[2] - shot.angle - z.p[3]).abs());
-        node(1.0 - s, &profile(z.p), z.p[3]);
+        max_def = max_def.max((z[PSI] - shot.angle - z[PHI]).abs());
+        node(1.0 - s, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
     }
-    fast_finish(&z, s_end, shot, max_def)
+    finish_fast(&z, &sv, s_end, shot, max_def)
 }
 
-/// [`integrate_fixed`] with the state in AVX registers: the operations of the generic build
-/// (adds, subtracts and multiplies, never fused), four lanes at a time.
+/// [`integrate_fixed`] with the sensitivities in AVX registers: the operations of the generic
+/// build (adds, subtracts and multiplies, never fused), four lanes at a time.
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{fast_finish, fast_initial, inv_s4, moment_at, EndState, Fast, Shot, DIM, L4};
+    use super::{
+        finish_fast, inv_s4, prof_axpy, prof_combine, prof_initial, profile_rhs, EndState, Prof,
+        Sens, Shot, COS_PSI, DIM, L4, M, PHI, PSI, SENS_INITIAL, SIN_PSI, X, Y,
+    };
     use std::arch::x86_64::*;
 
     #[derive(Clone, Copy)]
     struct V {
-        p: __m256d,
-        t: __m256d,
-        sx: __m256d,
-        sy: __m256d,
-        sp: __m256d,
+        x: __m256d,
+        y: __m256d,
+        psi: __m256d,
+        m: __m256d,
     }
 
     #[inline]
@@ -382,48 +417,19 @@ mod avx {
         _mm256_setr_pd(l[0], l[1], l[2], l[3])
     }
 
-    /// `(p', t')` and `(x − x₀, y − y₀)`: the scalar part exactly as `profile_rhs`.
     #[inline]
     #[target_feature(enable = "avx")]
-    fn profile_rhs(
-        inv_s4: f64,
-        p: __m256d,
-        t: __m256d,
-        shot: &Shot,
-    ) -> (__m256d, __m256d, [f64; 2]) {
-        let [x, y, _, _] = lanes(p);
-        let [cp, sp, cphi, sphi] = lanes(t);
-        let c_int = 2.0 * shot.curvature * cphi * cphi * cphi;
-        let dx = x - shot.base[0];
-        let dy = y - shot.base[1];
-        let m = shot.m0 + shot.force[0] * dy - shot.force[1] * dx;
-        let psi_rate = c_int + m * inv_s4;
-        let dp = _mm256_setr_pd(cp, sp, psi_rate, c_int);
-        let dt = _mm256_mul_pd(
-            _mm256_setr_pd(-sp, cp, -sphi, cphi),
-            _mm256_setr_pd(psi_rate, psi_rate, c_int, c_int),
-        );
-        (dp, dt, [dx, dy])
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn rhs(inv_s4: f64, z: &V, shot: &Shot) -> V {
-        let (dp, dt, [dx, dy]) = profile_rhs(inv_s4, z.p, z.t, shot);
-        let [cp, sp, _, _] = lanes(z.t);
-        let sm = _mm256_sub_pd(
-            _mm256_add_pd(
-                _mm256_setr_pd(1.0, dy, -dx, 0.0),
-                _mm256_mul_pd(z.sy, _mm256_set1_pd(shot.force[0])),
-            ),
-            _mm256_mul_pd(z.sx, _mm256_set1_pd(shot.force[1])),
-        );
+    fn rhs(inv_s4: f64, z: &Prof, s: &V, shot: &Shot) -> V {
+        let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
+        let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
         V {
-            p: dp,
-            t: dt,
-            sx: _mm256_mul_pd(z.sp, _mm256_set1_pd(-sp)),
-            sy: _mm256_mul_pd(z.sp, _mm256_set1_pd(cp)),
-            sp: _mm256_mul_pd(sm, _mm256_set1_pd(inv_s4)),
+            x: _mm256_mul_pd(_mm256_set1_pd(-sp), s.psi),
+            y: _mm256_mul_pd(_mm256_set1_pd(cp), s.psi),
+            psi: _mm256_mul_pd(s.m, _mm256_set1_pd(inv_s4)),
+            m: _mm256_sub_pd(
+                _mm256_mul_pd(_mm256_set1_pd(dm_dpsi), s.psi),
+                _mm256_setr_pd(0.0, -sp, cp, 0.0),
+            ),
         }
     }
 
@@ -438,11 +444,10 @@ mod avx {
     fn axpy(z: &V, h: f64, k: &V) -> V {
         let h = _mm256_set1_pd(h);
         V {
-            p: axpy1(z.p, h, k.p),
-            t: axpy1(z.t, h, k.t),
-            sx: axpy1(z.sx, h, k.sx),
-            sy: axpy1(z.sy, h, k.sy),
-            sp: axpy1(z.sp, h, k.sp),
+            x: axpy1(z.x, h, k.x),
+            y: axpy1(z.y, h, k.y),
+            psi: axpy1(z.psi, h, k.psi),
+            m: axpy1(z.m, h, k.m),
         }
     }
 
@@ -467,151 +472,87 @@ mod avx {
         steps: usize,
         mut node: impl FnMut(f64, &[f64; DIM], f64),
     ) -> EndState {
-        let z0 = fast_initial(shot);
-        let mut z = V {
-            p: load(z0.p),
-            t: load(z0.t),
-            sx: load(z0.sx),
-            sy: load(z0.sy),
-            sp: load(z0.sp),
+        let mut z = prof_initial(shot);
+        let mut sv = V {
+            x: load(SENS_INITIAL.x),
+            y: load(SENS_INITIAL.y),
+            psi: load(SENS_INITIAL.psi),
+            m: load(SENS_INITIAL.m),
         };
         let s_end = 1.0 - shot.sigma_end;
         let ratio = s_end.powf(1.0 / steps as f64);
         let mut s = 1.0;
-        // 1/s⁴ at s, carried from one step's end to the next's start.
         let mut w = inv_s4(s);
         let mut max_def: f64 = 0.0;
-        let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
-        node(0.0, &profile(z0.p), z0.p[3]);
+        node(0.0, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
         for k in 0..steps {
             let s_next = if k + 1 == steps { s_end } else { s * ratio };
             let h = s - s_next;
             let w_next = inv_s4(s_next);
-            let k1 = rhs(w, &z, shot);
             let w_mid = inv_s4(s - 0.5 * h);
-            let k2 = rhs(w_mid, &axpy(&z, 0.5 * h, &k1), shot);
-            let k3 = rhs(w_mid, &axpy(&z, 0.5 * h, &k2), shot);
-            let k4 = rhs(w_next, &axpy(&z, h, &k3), shot);
+            let k1 = profile_rhs(w, &z, shot);
+            let l1 = rhs(w, &z, &sv, shot);
+            let z2 = prof_axpy(&z, 0.5 * h, &k1);
+            let k2 = profile_rhs(w_mid, &z2, shot);
+            let l2 = rhs(w_mid, &z2, &axpy(&sv, 0.5 * h, &l1), shot);
+            let z3 = prof_axpy(&z, 0.5 * h, &k2);
+            let k3 = profile_rhs(w_mid, &z3, shot);
+            let l3 = rhs(w_mid, &z3, &axpy(&sv, 0.5 * h, &l2), shot);
+            let z4 = prof_axpy(&z, h, &k3);
+            let k4 = profile_rhs(w_next, &z4, shot);
+            let l4 = rhs(w_next, &z4, &axpy(&sv, h, &l3), shot);
+            prof_combine(&mut z, h, [&k1, &k2, &k3, &k4]);
             let h6 = _mm256_set1_pd(h / 6.0);
-            z = V {
-                p: combine1(z.p, h6, [k1.p, k2.p, k3.p, k4.p]),
-                t: combine1(z.t, h6, [k1.t, k2.t, k3.t, k4.t]),
-                sx: combine1(z.sx, h6, [k1.sx, k2.sx, k3.sx, k4.sx]),
-                sy: combine1(z.sy, h6, [k1.sy, k2.sy, k3.sy, k4.sy]),
-                sp: combine1(z.sp, h6, [k1.sp, k2.sp, k3.sp, k4.sp]),
+            sv = V {
+                x: combine1(sv.x, h6, [l1.x, l2.x, l3.x, l4.x]),
+                y: combine1(sv.y, h6, [l1.y, l2.y, l3.y, l4.y]),
+                psi: combine1(sv.psi, h6, [l1.psi, l2.psi, l3.psi, l4.psi]),
+                m: combine1(sv.m, h6, [l1.m, l2.m, l3.m, l4.m]),
             };
             s = s_next;
             w = w_next;
-            let p = lanes(z.p);
-            max_def = max_def.max((p[2] - shot.angle - p[3]).abs());
-            node(1.0 - s, &profile(p), p[3]);
+            max_def = max_def.max((z[PSI] - shot.angle - z[PHI]).abs());
+            node(1.0 - s, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
         }
-        let z = Fast {
-            p: lanes(z.p),
-            t: lanes(z.t),
-            sx: lanes(z.sx),
-            sy: lanes(z.sy),
-            sp: lanes(z.sp),
+        let sens = Sens {
+            x: lanes(sv.x),
+            y: lanes(sv.y),
+            psi: lanes(sv.psi),
+            m: lanes(sv.m),
         };
-        fast_finish(&z, s_end, shot, max_def)
-    }
-
-    /// See [`super::integrate_profile`].
-    #[target_feature(enable = "avx")]
-    pub(super) fn integrate_profile(
-        shot: &Shot,
-        steps: usize,
-        mut node: impl FnMut(f64, &[f64; DIM]),
-    ) -> [f64; DIM] {
-        let z0 = fast_initial(shot);
-        let (mut p, mut t) = (load(z0.p), load(z0.t));
-        let s_end = 1.0 - shot.sigma_end;
-        let ratio = s_end.powf(1.0 / steps as f64);
-        let mut s = 1.0;
-        // 1/s⁴ at s, carried from one step's end to the next's start.
-        let mut w = inv_s4(s);
-        let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
-        node(0.0, &profile(z0.p));
-        for k in 0..steps {
-            let s_next = if k + 1 == steps { s_end } else { s * ratio };
-            let h = s - s_next;
-            let w_next = inv_s4(s_next);
-            let (hh, hf) = (_mm256_set1_pd(0.5 * h), _mm256_set1_pd(h));
-            let k1 = profile_rhs(w, p, t, shot);
-            let w_mid = inv_s4(s - 0.5 * h);
-            let k2 = profile_rhs(w_mid, axpy1(p, hh, k1.0), axpy1(t, hh, k1.1), shot);
-            let k3 = profile_rhs(w_mid, axpy1(p, hh, k2.0), axpy1(t, hh, k2.1), shot);
-            let k4 = profile_rhs(w_next, axpy1(p, hf, k3.0), axpy1(t, hf, k3.1), shot);
-            let h6 = _mm256_set1_pd(h / 6.0);
-            p = combine1(p, h6, [k1.0, k2.0, k3.0, k4.0]);
-            t = combine1(t, h6, [k1.1, k2.1, k3.1, k4.1]);
-            s = s_next;
-            w = w_next;
-            node(1.0 - s, &profile(lanes(p)));
-        }
-        profile(lanes(p))
+        finish_fast(&z, &sens, s_end, shot, max_def)
     }
 }
 
-/// The profile alone: RK4 on the same grid as [`integrate_fixed`] for `(x, y, ψ)` without
-/// sensitivities (a third of the work), the moment taken from the position as there, calling
-/// `node(σ, y)` at every grid node; returns the end state. Same operations on these components
-/// as [`integrate_fixed`], so the same values.
+/// The profile alone: RK4 on the same grid as [`integrate_fixed`] without sensitivities (a
+/// third of the work), calling `node(σ, y)` at every grid node; returns the end state. Same
+/// operations on these components as [`integrate_fixed`], so the same values.
 pub fn integrate_profile(
-    shot: &Shot,
-    steps: usize,
-    node: impl FnMut(f64, &[f64; DIM]),
-) -> [f64; DIM] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU supports AVX (checked just above).
-            return unsafe { avx::integrate_profile(shot, steps, node) };
-        }
-    }
-    integrate_profile_body(shot, steps, node)
-}
-
-fn integrate_profile_body(
     shot: &Shot,
     steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM]),
 ) -> [f64; DIM] {
-    let z0 = fast_initial(shot);
-    let (mut p, mut t) = (z0.p, z0.t);
+    let mut z = prof_initial(shot);
     let s_end = 1.0 - shot.sigma_end;
     let ratio = s_end.powf(1.0 / steps as f64);
     let mut s = 1.0;
-    // 1/s⁴ at s, carried from one step's end to the next's start.
     let mut w = inv_s4(s);
-    let profile = |p: L4| [p[0], p[1], p[2], moment_at(p, shot)];
-    node(0.0, &profile(p));
+    node(0.0, &[z[X], z[Y], z[PSI], z[M]]);
     for k in 0..steps {
         let s_next = if k + 1 == steps { s_end } else { s * ratio };
         let h = s - s_next;
         let w_next = inv_s4(s_next);
-        let k1 = profile_rhs(w, p, t, shot);
         let w_mid = inv_s4(s - 0.5 * h);
-        let k2 = profile_rhs(
-            w_mid,
-            axpy4(p, 0.5 * h, k1.0),
-            axpy4(t, 0.5 * h, k1.1),
-            shot,
-        );
-        let k3 = profile_rhs(
-            w_mid,
-            axpy4(p, 0.5 * h, k2.0),
-            axpy4(t, 0.5 * h, k2.1),
-            shot,
-        );
-        let k4 = profile_rhs(w_next, axpy4(p, h, k3.0), axpy4(t, h, k3.1), shot);
-        p = combine4(p, h, [k1.0, k2.0, k3.0, k4.0]);
-        t = combine4(t, h, [k1.1, k2.1, k3.1, k4.1]);
+        let k1 = profile_rhs(w, &z, shot);
+        let k2 = profile_rhs(w_mid, &prof_axpy(&z, 0.5 * h, &k1), shot);
+        let k3 = profile_rhs(w_mid, &prof_axpy(&z, 0.5 * h, &k2), shot);
+        let k4 = profile_rhs(w_next, &prof_axpy(&z, h, &k3), shot);
+        prof_combine(&mut z, h, [&k1, &k2, &k3, &k4]);
         s = s_next;
         w = w_next;
-        node(1.0 - s, &profile(p));
+        node(1.0 - s, &[z[X], z[Y], z[PSI], z[M]]);
     }
-    profile(p)
+    [z[X], z[Y], z[PSI], z[M]]
 }
 
 /// Dormand–Prince 5(4) with relative and absolute tolerance `tol` on every component, the
@@ -754,10 +695,6 @@ mod tests {
             let a = integrate_fixed(&shot(), steps, |_, _, _| {});
             let b = integrate_fixed_body(&shot(), steps, |_, _, _| {});
             assert_eq!(a, b);
-            let mut nodes = (Vec::new(), Vec::new());
-            let c = integrate_profile(&shot(), steps, |_, y| nodes.0.push(*y));
-            let d = integrate_profile_body(&shot(), steps, |_, y| nodes.1.push(*y));
-            assert_eq!((c, &nodes.0), (d, &nodes.1));
         }
     }
 
@@ -793,11 +730,10 @@ mod tests {
         assert!(last < 2e-8);
     }
 
-    /// The run-time integrator takes the moment and its sensitivities from the position (an
-    /// invariant of the ODE); the reference integrates them. Both agree to the fixed grid's
-    /// own fourth-order error, on the slope too.
+    /// The run-time integrator's sensitivities (in vectors) and slope agree with the reference's
+    /// to the fixed grid's own fourth-order error.
     #[test]
-    fn algebraic_moment_matches_the_integrated_one() {
+    fn fixed_grid_sensitivities_match_the_reference() {
         let r = integrate_adaptive(&shot(), 1e-13);
         let f = integrate_fixed(&shot(), 128, |_, _, _| {});
         for c in 0..DIM {
