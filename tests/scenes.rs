@@ -287,3 +287,40 @@ fn the_default_scene_never_lets_a_whisker_through_in_five_seconds() {
         }
     }
 }
+
+/// A first touch where friction would have the force pull from the first instant jams: the
+/// contact goes on frictionless (flagged) instead of leaving at once. In the default scene's
+/// first half second no contact starts and ends within one published ms, and R_D1's first
+/// touches are such jams. The test for "zero force" at a touch was once |N| < 1e-6 (reduced);
+/// the integrator's own error in N at a touch is about that (1.5e-6 with 36 RK4 steps), and
+/// above it the frictional contact was taken, its force falling, to detach within the step
+/// (with that test, R_D1's touch at 10 ms is no jam and this fails). It is now one step's
+/// change of N.
+#[test]
+fn a_first_touch_that_jams_holds_on() {
+    use whisker_emu::model::simulation::event;
+    let b = default_scene();
+    let names: Vec<&str> = b.whiskers.iter().map(|w| w.name.as_str()).collect();
+    let mut st = Stepper::with_lanes(&b, Stepper::mode_bank(&b).unwrap(), 2).unwrap();
+    let mut flickers = Vec::new();
+    let mut jams_at_touch = 0;
+    let mut was_free = vec![true; names.len()];
+    while st.time() < 0.5 - 1e-9 {
+        st.advance(20);
+        for (i, (f, name)) in st.frame().iter().zip(&names).enumerate() {
+            if f.events & event::CONTACT != 0 && f.events & event::DETACH != 0 {
+                flickers.push((name.to_string(), st.time()));
+            }
+            if *name == "R_D1" && was_free[i] && f.phase != PhaseKind::Free {
+                assert_ne!(f.flags & flag::FRICTION_JAM, 0, "R_D1 at {}", st.time());
+                jams_at_touch += 1;
+            }
+            was_free[i] = f.phase == PhaseKind::Free;
+        }
+    }
+    assert!(
+        flickers.is_empty(),
+        "touched and left within 1 ms: {flickers:?}"
+    );
+    assert!(jams_at_touch >= 3, "R_D1 touched {jams_at_touch} times");
+}
