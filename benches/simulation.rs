@@ -3,7 +3,8 @@
 //! air, rolling on a pole, sliding along a wall. The quasi-static solves in contact happen every
 //! `statics_interval` steps and are included in the average. As in the engine, the drive's
 //! state is evaluated once per tick for the whole array and a sample is filled every 20th step
-//! (1 kHz publishing).
+//! (1 kHz publishing). And one integration of the quasi-static shooting, the unit of its
+//! solves.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -197,5 +198,32 @@ fn phases(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, phases);
+/// One integration of the equilibrium shooting (RK4 on the run-time grid, with and without the
+/// sensitivities Newton needs): the unit of every quasi-static solve. Each RK4 stage waits on
+/// the last through ψ' and m, so this measures that chain's latency more than throughput.
+fn shooting(c: &mut Criterion) {
+    use whisker_emu::model::statics::shooting::{integrate_fixed, integrate_profile, Shot};
+    use whisker_emu::model::statics::RUNTIME_STEPS;
+    let mut g = c.benchmark_group("shooting");
+    for (name, sigma_end) in [("contact at 0.85", 0.85), ("contact at 0.95", 0.95)] {
+        let shot = Shot {
+            base: [0.0, 0.0],
+            angle: 0.4,
+            curvature: 0.3,
+            m0: -0.0258,
+            force: [0.01, -0.03],
+            sigma_end,
+        };
+        g.bench_function(
+            format!("integrate_fixed, {RUNTIME_STEPS} steps, {name}"),
+            |b| b.iter(|| integrate_fixed(black_box(&shot), RUNTIME_STEPS, |_, _, _| {})),
+        );
+        g.bench_function(format!("integrate_profile, 24 steps, {name}"), |b| {
+            b.iter(|| integrate_profile(black_box(&shot), 24, |_, _| {}))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, phases, shooting);
 criterion_main!(benches);
