@@ -44,8 +44,8 @@ use crate::model::statics::{
 use crate::model::whisker::Whisker;
 use drift::{DriftLadder, NodeRows, ShapeProjections};
 use track::{
-    extrapolate_cubic, hermite, Interp, Knot, PastKnot, StepCubics, NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N,
-    Q_SIGMA, Q_X, Q_Y,
+    extrapolate_cubic, hermite, Interp, Knot, PastKnot, PredictorMiss, StepCubics, NQ, Q_A, Q_FX,
+    Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y,
 };
 
 /// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
@@ -483,6 +483,9 @@ struct ContactState {
     /// The knot before a on the same smooth stretch of the path (none after a contact starts,
     /// an event or a friction change): with a, the cubic predictor of the next knot.
     prev: Option<PastKnot>,
+    /// The cubic predictor's miss at a (when a was predicted from `prev`'s cubic): carried
+    /// over to the next prediction as Newton's start.
+    last_miss: Option<PredictorMiss>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -1387,6 +1390,7 @@ impl WhiskerSim {
                     let mut ns = st;
                     ns.a = k;
                     ns.prev = None;
+                    ns.last_miss = None;
                     ns.pending = None;
                     ns.det_sign = k.sol.jac_det.signum();
                     self.phase = Phase::Contact(ns);
@@ -1654,6 +1658,7 @@ impl WhiskerSim {
             det_sign: k.sol.jac_det.signum(),
             interval: 4,
             prev: None,
+            last_miss: None,
         };
         self.phase = Phase::Contact(st);
         let eps = 1.0 - k.q[Q_SIGMA];
@@ -1774,7 +1779,7 @@ impl WhiskerSim {
         let tol = self.params.statics_tolerance;
         let max = self.params.statics_interval.max(1);
         st.interval = st.interval.clamp(1, max);
-        let (tb, solved, e) = loop {
+        let (tb, solved, e, miss_record) = loop {
             let tb = (grid + st.interval.max(1) as f64) * dt;
             let h = tb - ta;
             // Predictor: the cubic through the previous knot and a where the path is smooth
@@ -1791,13 +1796,35 @@ impl WhiskerSim {
                     (v, st.a.qd)
                 }
             };
+            // Newton starts from the prediction plus the last knot's miss carried over (the
+            // miss is systematic, q⁗ changing slowly), unless that moves it by more than
+            // 1e-3 (the relative miss that already suggests another branch); the control below
+            // still reads the cubic's own miss.
+            let scale = prev.map(|p| {
+                let big = h + (ta - p.t);
+                big * big * h * h
+            });
+            let start = match (scale, &st.last_miss) {
+                (Some(scale), Some(m)) => {
+                    let c = m.corrected(&predicted, scale);
+                    let m_scale = st.a.q[Q_M0].abs().max(M0_SCALE_FLOOR);
+                    let moved = ((c[Q_M0] - predicted[Q_M0]).abs() / m_scale)
+                        .max((c[Q_SIGMA] - predicted[Q_SIGMA]).abs());
+                    if moved < 1e-3 {
+                        c
+                    } else {
+                        predicted
+                    }
+                }
+                _ => predicted,
+            };
             let r = self.continue_knot(
                 scene,
                 st.obstacle,
                 st.feature,
                 &st.a.spec,
                 tb,
-                unknowns_of(&predicted),
+                unknowns_of(&start),
             );
             let kb = match &r {
                 Ok(kb) => kb,
@@ -1807,7 +1834,7 @@ impl WhiskerSim {
                     st.interval = (st.interval / 4).max(1);
                     continue;
                 }
-                Err(_) => break (tb, r, 0.0),
+                Err(_) => break (tb, r, 0.0, None),
             };
             // Error of the predictor: relative to the base moment (κ_qs), absolute in ε.
             let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
@@ -1852,8 +1879,10 @@ impl WhiskerSim {
                 st.interval = shrink(st.interval, e);
                 continue;
             }
-            break (tb, r, e);
+            let miss_record = scale.map(|scale| PredictorMiss::of(&kb.q, &predicted, scale));
+            break (tb, r, e, miss_record);
         };
+        st.last_miss = miss_record;
         match solved {
             Ok(kb) => {
                 // Step-size control: the error estimate grows as h²…h⁴; aim at 0.5·tol, at

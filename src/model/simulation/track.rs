@@ -133,6 +133,34 @@ pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64
     (v, d)
 }
 
+/// The cubic predictor's miss at a knot, `q − predicted`, with its scale H²h²
+/// ([`extrapolate_cubic`]: the miss is q⁗·H²h²/24). Along a smooth stretch q⁗ changes little
+/// from one knot to the next, so the next miss is about this one times the ratio of the scales:
+/// adding that to the next prediction starts Newton closer to the solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictorMiss {
+    /// `q − predicted` at the knot.
+    pub q: [f64; NQ],
+    /// H²h² of that extrapolation [s⁴].
+    pub scale: f64,
+}
+
+impl PredictorMiss {
+    /// The miss of `predicted` (made with scale H²h²) at the knot `q`.
+    pub fn of(q: &[f64; NQ], predicted: &[f64; NQ], scale: f64) -> Self {
+        Self {
+            q: std::array::from_fn(|i| q[i] - predicted[i]),
+            scale,
+        }
+    }
+
+    /// `predicted` (made with scale H²h²) plus this miss carried over to it.
+    pub fn corrected(&self, predicted: &[f64; NQ], scale: f64) -> [f64; NQ] {
+        let f = scale / self.scale;
+        std::array::from_fn(|i| predicted[i] + f * self.q[i])
+    }
+}
+
 /// One quantity of the interpolant between two knots as a polynomial in τ = t − t_a,
 /// `c₀ + c₁τ + c₂τ² + c₃τ³`: built once per stretch, for the per-step uses that need one or
 /// two quantities (no weights and no division per evaluation). Equal to [`hermite`]'s numbers
@@ -239,6 +267,36 @@ pub fn hermite(a: &Knot, b: &Knot, t: f64) -> Interp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// On a quartic (q⁗ constant) the miss carried from one knot to the next, scaled, is the
+    /// next miss exactly: the corrected prediction is the value.
+    #[test]
+    fn a_carried_miss_corrects_the_prediction_where_the_fourth_derivative_is_steady() {
+        let knot = |t: f64| {
+            let mut k = PastKnot {
+                t,
+                q: [0.0; NQ],
+                qd: [0.0; NQ],
+            };
+            (k.q[0], k.qd[0]) = (0.3 * t.powi(4) - t, 1.2 * t.powi(3) - 1.0);
+            k
+        };
+        let (p, a, b, c) = (knot(0.2), knot(0.5), knot(0.7), knot(1.0));
+        let (pred_b, _) = extrapolate_cubic(&p, &a, b.t);
+        let scale = |p: &PastKnot, a: &PastKnot, t: f64| {
+            let (big, h) = (t - p.t, t - a.t);
+            big * big * h * h
+        };
+        let miss = PredictorMiss::of(&b.q, &pred_b, scale(&p, &a, b.t));
+        let (pred_c, _) = extrapolate_cubic(&a, &b, c.t);
+        let corrected = miss.corrected(&pred_c, scale(&a, &b, c.t));
+        assert!((pred_c[0] - c.q[0]).abs() > 1e-3);
+        assert!(
+            (corrected[0] - c.q[0]).abs() < 1e-12,
+            "{}",
+            corrected[0] - c.q[0]
+        );
+    }
 
     #[test]
     fn cubic_extrapolation_is_exact_for_cubics_and_has_the_stated_error_for_quartics() {

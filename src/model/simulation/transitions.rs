@@ -11,6 +11,7 @@ impl WhiskerSim {
             a: nk,
             b: nk,
             prev: None,
+            last_miss: None,
             pending: None,
             det_sign: nk.sol.jac_det.signum(),
             ..st
@@ -41,6 +42,7 @@ impl WhiskerSim {
             det_sign: nk.sol.jac_det.signum(),
             interval: 4,
             prev: None,
+            last_miss: None,
         });
         let eps = 1.0 - nk.q[Q_SIGMA];
         let jump = QsJump {
