@@ -200,7 +200,7 @@ fn phases(c: &mut Criterion) {
 
 /// One integration of the equilibrium shooting (RK4 on the run-time grid, with and without the
 /// sensitivities Newton needs): the unit of every quasi-static solve. Each RK4 stage waits on
-/// the last through ψ' and m, so this measures that chain's latency more than throughput.
+/// the last through ψ' and m, so this measures that chain as much as the arithmetic.
 fn shooting(c: &mut Criterion) {
     use whisker_emu::model::statics::shooting::{integrate_fixed, integrate_profile, Shot};
     use whisker_emu::model::statics::RUNTIME_STEPS;
