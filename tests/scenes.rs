@@ -324,3 +324,42 @@ fn a_first_touch_that_jams_holds_on() {
     );
     assert!(jams_at_touch >= 3, "R_D1 touched {jams_at_touch} times");
 }
+
+/// With a solve at every step (`simulation.statics_interval_ticks = 1`, the reference the
+/// adaptive track is measured against), R_C5 of the right array slides along a wall into a
+/// stroke reversal that falls exactly on the step grid (t = 21/16 s at 8 Hz). It sticks there a
+/// hair before the grid point, and the next knot, on that point, used to judge the stuck law
+/// at the instant it started, where μN − |T| is zero to rounding: the law flipped three times
+/// at one instant and the whisker was released (`solve_failed`). The knot now falls a step on.
+#[test]
+fn a_solve_at_every_step_sticks_through_a_stroke_reversal_on_the_grid() {
+    use whisker_emu::model::simulation::flag;
+    let text = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
+        statics_interval_ticks = 1\n[array]\npreset = \"rat-right\"\n\
+        [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\n\
+        offset_deg = -25.0\nphase_deg = -90.0\n\
+        [[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\n\
+        friction = 0.4\n";
+    let mut b = build_text(text).unwrap();
+    b.whiskers.retain(|w| w.name == "R_C5");
+    assert_eq!(b.whiskers.len(), 1);
+    let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
+    let mut phases = Vec::new();
+    while st.time() < 1.32 - 1e-9 {
+        st.advance(20);
+        let f = &st.frame()[0];
+        assert_eq!(
+            f.flags & flag::SOLVE_FAILED,
+            0,
+            "R_C5 at {:.4} s",
+            st.time()
+        );
+        if st.time() > 1.3 && phases.last() != Some(&f.phase) {
+            phases.push(f.phase);
+        }
+    }
+    assert!(
+        phases.contains(&PhaseKind::Sliding),
+        "R_C5 slides into the reversal: {phases:?}"
+    );
+}

@@ -1781,6 +1781,14 @@ impl WhiskerSim {
         st.interval = st.interval.clamp(1, max);
         let (tb, solved, e, miss_record) = loop {
             let tb = (grid + st.interval.max(1) as f64) * dt;
+            // An event a hair before a grid point (a stroke reversal falls on the grid) would put
+            // the next knot at the instant the new friction law starts, where its event function
+            // is zero to rounding and may read as crossed: judge it a step on instead.
+            let tb = if tb - ta <= FRICTION_INSTANT_S {
+                tb + dt
+            } else {
+                tb
+            };
             let h = tb - ta;
             // Predictor: the cubic through the previous knot and a where the path is smooth
             // there, else the tangent at a. Not across more than twice the previous interval
