@@ -247,22 +247,46 @@ fn combine4(z: L4, h: f64, k: [L4; 4]) -> L4 {
     add4(z, mul4([h / 6.0; 4], sum))
 }
 
-/// The variational equations `S' = (∂f/∂y)S + ∂f/∂p` (the same operations as
-/// [`sensitivity_equations`]).
-#[inline(always)]
-fn sens_rhs(inv_s4: f64, z: &Prof, s: &Sens, shot: &Shot) -> Sens {
-    let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
-    let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
-    Sens {
-        x: mul4([-sp; 4], s.psi),
-        y: mul4([cp; 4], s.psi),
-        psi: mul4(s.m, [inv_s4; 4]),
-        // ∂m'/∂F_x = sin ψ, ∂m'/∂F_y = −cos ψ.
-        m: sub4(mul4([dm_dpsi; 4], s.psi), [0.0, -sp, cp, 0.0]),
-    }
+/// The sensitivities' side of an RK4 step, lane by lane ([`Sens`]) or in AVX registers (the
+/// `avx` module): the same operations in the same order, so the same bits.
+trait SensLanes: Copy {
+    /// At the base: only ∂m/∂m₀ = 1.
+    fn initial() -> Self;
+    /// The variational equations `S' = (∂f/∂y)S + ∂f/∂p` (the same operations as
+    /// [`sensitivity_equations`]).
+    fn rhs(inv_s4: f64, z: &Prof, s: &Self, shot: &Shot) -> Self;
+    /// `self + h·k`.
+    fn axpy(&self, h: f64, k: &Self) -> Self;
+    /// `self + h/6·(k1 + 2k2 + 2k3 + k4)`.
+    fn combine(&self, h: f64, k: [&Self; 4]) -> Self;
+    /// The lanes as plain arrays.
+    fn sens(&self) -> Sens;
 }
 
-impl Sens {
+impl SensLanes for Sens {
+    #[inline(always)]
+    fn initial() -> Self {
+        Sens {
+            x: [0.0; 4],
+            y: [0.0; 4],
+            psi: [0.0; 4],
+            m: [1.0, 0.0, 0.0, 0.0],
+        }
+    }
+
+    #[inline(always)]
+    fn rhs(inv_s4: f64, z: &Prof, s: &Sens, shot: &Shot) -> Sens {
+        let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
+        let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
+        Sens {
+            x: mul4([-sp; 4], s.psi),
+            y: mul4([cp; 4], s.psi),
+            psi: mul4(s.m, [inv_s4; 4]),
+            // ∂m'/∂F_x = sin ψ, ∂m'/∂F_y = −cos ψ.
+            m: sub4(mul4([dm_dpsi; 4], s.psi), [0.0, -sp, cp, 0.0]),
+        }
+    }
+
     #[inline(always)]
     fn axpy(&self, h: f64, k: &Sens) -> Sens {
         Sens {
@@ -281,6 +305,11 @@ impl Sens {
             psi: combine4(self.psi, h, [k[0].psi, k[1].psi, k[2].psi, k[3].psi]),
             m: combine4(self.m, h, [k[0].m, k[1].m, k[2].m, k[3].m]),
         }
+    }
+
+    #[inline(always)]
+    fn sens(&self) -> Sens {
+        *self
     }
 }
 
@@ -303,14 +332,6 @@ fn prof_initial(shot: &Shot) -> Prof {
     z[COS_PHI] = 1.0;
     z
 }
-
-/// The sensitivities at the base: only ∂m/∂m₀ = 1.
-const SENS_INITIAL: Sens = Sens {
-    x: [0.0; 4],
-    y: [0.0; 4],
-    psi: [0.0; 4],
-    m: [1.0, 0.0, 0.0, 0.0],
-};
 
 /// The end state from the integrator's state at the contact.
 fn finish_fast(z: &Prof, s: &Sens, s_end: f64, shot: &Shot, max_deflection: f64) -> EndState {
@@ -345,10 +366,20 @@ pub fn integrate_fixed(
 fn integrate_fixed_body(
     shot: &Shot,
     steps: usize,
+    node: impl FnMut(f64, &[f64; DIM], f64),
+) -> EndState {
+    integrate_with::<Sens>(shot, steps, node)
+}
+
+/// The RK4 loop of [`integrate_fixed`], the sensitivities stepped by `S`.
+#[inline(always)]
+fn integrate_with<S: SensLanes>(
+    shot: &Shot,
+    steps: usize,
     mut node: impl FnMut(f64, &[f64; DIM], f64),
 ) -> EndState {
     let mut z = prof_initial(shot);
-    let mut sv = SENS_INITIAL;
+    let mut sv = S::initial();
     let s_end = 1.0 - shot.sigma_end;
     // Ratio between consecutive s nodes.
     let ratio = s_end.powf(1.0 / steps as f64);
@@ -364,16 +395,16 @@ fn integrate_fixed_body(
         let w_next = inv_s4(s_next);
         let w_mid = inv_s4(s - 0.5 * h);
         let k1 = profile_rhs(w, &z, shot);
-        let l1 = sens_rhs(w, &z, &sv, shot);
+        let l1 = S::rhs(w, &z, &sv, shot);
         let z2 = prof_axpy(&z, 0.5 * h, &k1);
         let k2 = profile_rhs(w_mid, &z2, shot);
-        let l2 = sens_rhs(w_mid, &z2, &sv.axpy(0.5 * h, &l1), shot);
+        let l2 = S::rhs(w_mid, &z2, &sv.axpy(0.5 * h, &l1), shot);
         let z3 = prof_axpy(&z, 0.5 * h, &k2);
         let k3 = profile_rhs(w_mid, &z3, shot);
-        let l3 = sens_rhs(w_mid, &z3, &sv.axpy(0.5 * h, &l2), shot);
+        let l3 = S::rhs(w_mid, &z3, &sv.axpy(0.5 * h, &l2), shot);
         let z4 = prof_axpy(&z, h, &k3);
         let k4 = profile_rhs(w_next, &z4, shot);
-        let l4 = sens_rhs(w_next, &z4, &sv.axpy(h, &l3), shot);
+        let l4 = S::rhs(w_next, &z4, &sv.axpy(h, &l3), shot);
         prof_combine(&mut z, h, [&k1, &k2, &k3, &k4]);
         sv = sv.combine(h, [&l1, &l2, &l3, &l4]);
         s = s_next;
@@ -381,19 +412,18 @@ fn integrate_fixed_body(
         max_def = max_def.max((z[PSI] - shot.angle - z[PHI]).abs());
         node(1.0 - s, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
     }
-    finish_fast(&z, &sv, s_end, shot, max_def)
+    finish_fast(&z, &sv.sens(), s_end, shot, max_def)
 }
 
 /// [`integrate_fixed`] with the sensitivities in AVX registers: the operations of the generic
 /// build (adds, subtracts and multiplies, never fused), four lanes at a time.
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{
-        finish_fast, inv_s4, prof_axpy, prof_combine, prof_initial, profile_rhs, EndState, Prof,
-        Sens, Shot, COS_PSI, DIM, L4, M, PHI, PSI, SENS_INITIAL, SIN_PSI, X, Y,
-    };
+    use super::{integrate_with, EndState, Prof, Sens, SensLanes, Shot, COS_PSI, DIM, SIN_PSI};
     use std::arch::x86_64::*;
 
+    /// [`Sens`] in AVX registers. Only [`integrate_fixed`] steps it, and only once the CPU is
+    /// known to have AVX: that is what makes the intrinsics below sound.
     #[derive(Clone, Copy)]
     struct V {
         x: __m256d,
@@ -402,125 +432,114 @@ mod avx {
         m: __m256d,
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn lanes(v: __m256d) -> L4 {
+    #[inline(always)]
+    fn axpy1(z: __m256d, h: __m256d, k: __m256d) -> __m256d {
+        // SAFETY: AVX is present (see `V`).
+        unsafe { _mm256_add_pd(z, _mm256_mul_pd(h, k)) }
+    }
+
+    #[inline(always)]
+    fn combine1(z: __m256d, h6: __m256d, k: [__m256d; 4]) -> __m256d {
+        // SAFETY: AVX is present (see `V`).
+        unsafe {
+            let two = _mm256_set1_pd(2.0);
+            let sum = _mm256_add_pd(
+                _mm256_add_pd(
+                    _mm256_add_pd(k[0], _mm256_mul_pd(two, k[1])),
+                    _mm256_mul_pd(two, k[2]),
+                ),
+                k[3],
+            );
+            _mm256_add_pd(z, _mm256_mul_pd(h6, sum))
+        }
+    }
+
+    #[inline(always)]
+    fn lanes(v: __m256d) -> [f64; 4] {
         let mut out = [0.0; 4];
-        // SAFETY: `out` holds four f64; the store is unaligned.
+        // SAFETY: AVX is present (see `V`); `out` holds four f64, the store is unaligned.
         unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
         out
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn load(l: L4) -> __m256d {
-        _mm256_setr_pd(l[0], l[1], l[2], l[3])
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn rhs(inv_s4: f64, z: &Prof, s: &V, shot: &Shot) -> V {
-        let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
-        let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
-        V {
-            x: _mm256_mul_pd(_mm256_set1_pd(-sp), s.psi),
-            y: _mm256_mul_pd(_mm256_set1_pd(cp), s.psi),
-            psi: _mm256_mul_pd(s.m, _mm256_set1_pd(inv_s4)),
-            m: _mm256_sub_pd(
-                _mm256_mul_pd(_mm256_set1_pd(dm_dpsi), s.psi),
-                _mm256_setr_pd(0.0, -sp, cp, 0.0),
-            ),
+    impl SensLanes for V {
+        #[inline(always)]
+        fn initial() -> Self {
+            let s = Sens::initial();
+            // SAFETY: AVX is present (see `V`).
+            let load = |l: [f64; 4]| unsafe { _mm256_setr_pd(l[0], l[1], l[2], l[3]) };
+            V {
+                x: load(s.x),
+                y: load(s.y),
+                psi: load(s.psi),
+                m: load(s.m),
+            }
         }
-    }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn axpy1(z: __m256d, h: __m256d, k: __m256d) -> __m256d {
-        _mm256_add_pd(z, _mm256_mul_pd(h, k))
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn axpy(z: &V, h: f64, k: &V) -> V {
-        let h = _mm256_set1_pd(h);
-        V {
-            x: axpy1(z.x, h, k.x),
-            y: axpy1(z.y, h, k.y),
-            psi: axpy1(z.psi, h, k.psi),
-            m: axpy1(z.m, h, k.m),
+        #[inline(always)]
+        fn rhs(inv_s4: f64, z: &Prof, s: &V, shot: &Shot) -> V {
+            let (cp, sp) = (z[COS_PSI], z[SIN_PSI]);
+            let dm_dpsi = shot.force[0] * cp + shot.force[1] * sp;
+            // SAFETY: AVX is present (see `V`).
+            unsafe {
+                V {
+                    x: _mm256_mul_pd(_mm256_set1_pd(-sp), s.psi),
+                    y: _mm256_mul_pd(_mm256_set1_pd(cp), s.psi),
+                    psi: _mm256_mul_pd(s.m, _mm256_set1_pd(inv_s4)),
+                    m: _mm256_sub_pd(
+                        _mm256_mul_pd(_mm256_set1_pd(dm_dpsi), s.psi),
+                        _mm256_setr_pd(0.0, -sp, cp, 0.0),
+                    ),
+                }
+            }
         }
-    }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn combine1(z: __m256d, h6: __m256d, k: [__m256d; 4]) -> __m256d {
-        let two = _mm256_set1_pd(2.0);
-        let sum = _mm256_add_pd(
-            _mm256_add_pd(
-                _mm256_add_pd(k[0], _mm256_mul_pd(two, k[1])),
-                _mm256_mul_pd(two, k[2]),
-            ),
-            k[3],
-        );
-        _mm256_add_pd(z, _mm256_mul_pd(h6, sum))
+        #[inline(always)]
+        fn axpy(&self, h: f64, k: &V) -> V {
+            // SAFETY: AVX is present (see `V`).
+            let h = unsafe { _mm256_set1_pd(h) };
+            V {
+                x: axpy1(self.x, h, k.x),
+                y: axpy1(self.y, h, k.y),
+                psi: axpy1(self.psi, h, k.psi),
+                m: axpy1(self.m, h, k.m),
+            }
+        }
+
+        #[inline(always)]
+        fn combine(&self, h: f64, k: [&V; 4]) -> V {
+            // SAFETY: AVX is present (see `V`).
+            let h6 = unsafe { _mm256_set1_pd(h / 6.0) };
+            V {
+                x: combine1(self.x, h6, [k[0].x, k[1].x, k[2].x, k[3].x]),
+                y: combine1(self.y, h6, [k[0].y, k[1].y, k[2].y, k[3].y]),
+                psi: combine1(self.psi, h6, [k[0].psi, k[1].psi, k[2].psi, k[3].psi]),
+                m: combine1(self.m, h6, [k[0].m, k[1].m, k[2].m, k[3].m]),
+            }
+        }
+
+        #[inline(always)]
+        fn sens(&self) -> Sens {
+            Sens {
+                x: lanes(self.x),
+                y: lanes(self.y),
+                psi: lanes(self.psi),
+                m: lanes(self.m),
+            }
+        }
     }
 
     /// See [`super::integrate_fixed`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
     #[target_feature(enable = "avx")]
-    pub(super) fn integrate_fixed(
+    pub(super) unsafe fn integrate_fixed(
         shot: &Shot,
         steps: usize,
-        mut node: impl FnMut(f64, &[f64; DIM], f64),
+        node: impl FnMut(f64, &[f64; DIM], f64),
     ) -> EndState {
-        let mut z = prof_initial(shot);
-        let mut sv = V {
-            x: load(SENS_INITIAL.x),
-            y: load(SENS_INITIAL.y),
-            psi: load(SENS_INITIAL.psi),
-            m: load(SENS_INITIAL.m),
-        };
-        let s_end = 1.0 - shot.sigma_end;
-        let ratio = s_end.powf(1.0 / steps as f64);
-        let mut s = 1.0;
-        let mut w = inv_s4(s);
-        let mut max_def: f64 = 0.0;
-        node(0.0, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
-        for k in 0..steps {
-            let s_next = if k + 1 == steps { s_end } else { s * ratio };
-            let h = s - s_next;
-            let w_next = inv_s4(s_next);
-            let w_mid = inv_s4(s - 0.5 * h);
-            let k1 = profile_rhs(w, &z, shot);
-            let l1 = rhs(w, &z, &sv, shot);
-            let z2 = prof_axpy(&z, 0.5 * h, &k1);
-            let k2 = profile_rhs(w_mid, &z2, shot);
-            let l2 = rhs(w_mid, &z2, &axpy(&sv, 0.5 * h, &l1), shot);
-            let z3 = prof_axpy(&z, 0.5 * h, &k2);
-            let k3 = profile_rhs(w_mid, &z3, shot);
-            let l3 = rhs(w_mid, &z3, &axpy(&sv, 0.5 * h, &l2), shot);
-            let z4 = prof_axpy(&z, h, &k3);
-            let k4 = profile_rhs(w_next, &z4, shot);
-            let l4 = rhs(w_next, &z4, &axpy(&sv, h, &l3), shot);
-            prof_combine(&mut z, h, [&k1, &k2, &k3, &k4]);
-            let h6 = _mm256_set1_pd(h / 6.0);
-            sv = V {
-                x: combine1(sv.x, h6, [l1.x, l2.x, l3.x, l4.x]),
-                y: combine1(sv.y, h6, [l1.y, l2.y, l3.y, l4.y]),
-                psi: combine1(sv.psi, h6, [l1.psi, l2.psi, l3.psi, l4.psi]),
-                m: combine1(sv.m, h6, [l1.m, l2.m, l3.m, l4.m]),
-            };
-            s = s_next;
-            w = w_next;
-            max_def = max_def.max((z[PSI] - shot.angle - z[PHI]).abs());
-            node(1.0 - s, &[z[X], z[Y], z[PSI], z[M]], z[PHI]);
-        }
-        let sens = Sens {
-            x: lanes(sv.x),
-            y: lanes(sv.y),
-            psi: lanes(sv.psi),
-            m: lanes(sv.m),
-        };
-        finish_fast(&z, &sens, s_end, shot, max_def)
+        integrate_with::<V>(shot, steps, node)
     }
 }
 
