@@ -296,6 +296,12 @@ const MAX_DEFLECTION_RAD: f64 = 2.5;
 /// 0.01, i.e. κ ≈ 0.3 /m on a 3 cm whisker (a lighter contact is controlled absolutely).
 const M0_SCALE_FLOOR: f64 = 0.01;
 
+/// How far apart two values (or rates) of the track are, as the knot control measures it:
+/// relative to the moment scale `m_scale` in m₀ (κ_qs), absolute in σ_c (ε).
+fn track_distance(a: &[f64; NQ], b: &[f64; NQ], m_scale: f64) -> f64 {
+    ((a[Q_M0] - b[Q_M0]).abs() / m_scale).max((a[Q_SIGMA] - b[Q_SIGMA]).abs())
+}
+
 /// How far ahead [physics steps] a new contact reads the direction in which it will slide when
 /// its first-order slip vanishes (see `solve_new_contact`).
 const START_LOOKAHEAD_STEPS: f64 = 2.0;
@@ -1816,9 +1822,7 @@ impl WhiskerSim {
                 (Some(scale), Some(m)) => {
                     let c = m.corrected(&predicted, scale);
                     let m_scale = st.a.q[Q_M0].abs().max(M0_SCALE_FLOOR);
-                    let moved = ((c[Q_M0] - predicted[Q_M0]).abs() / m_scale)
-                        .max((c[Q_SIGMA] - predicted[Q_SIGMA]).abs());
-                    if moved < 1e-3 {
+                    if track_distance(&c, &predicted, m_scale) < 1e-3 {
                         c
                     } else {
                         predicted
@@ -1846,8 +1850,7 @@ impl WhiskerSim {
             };
             // Error of the predictor: relative to the base moment (κ_qs), absolute in ε.
             let m_scale = kb.q[Q_M0].abs().max(M0_SCALE_FLOOR);
-            let miss = ((kb.q[Q_M0] - predicted[Q_M0]).abs() / m_scale)
-                .max((kb.q[Q_SIGMA] - predicted[Q_SIGMA]).abs());
+            let miss = track_distance(&kb.q, &predicted, m_scale);
             // A knot far off the predictor may sit on another branch of solutions (Newton
             // jumped): retry closer before accepting it.
             if miss > 8e-3 && st.interval > 1 {
@@ -1862,8 +1865,7 @@ impl WhiskerSim {
                 // stops being polynomial (approaching a fold).
                 Some(p) => {
                     let big = h + (ta - p.t);
-                    let rate_miss = ((kb.qd[Q_M0] - predicted_rate[Q_M0]).abs() / m_scale)
-                        .max((kb.qd[Q_SIGMA] - predicted_rate[Q_SIGMA]).abs());
+                    let rate_miss = track_distance(&kb.qd, &predicted_rate, m_scale);
                     (miss * 24.0 / (big * big * h * h))
                         .max(rate_miss * 12.0 / (big * h * (big + h)))
                 }
