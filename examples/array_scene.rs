@@ -4,7 +4,8 @@
 //! the time per 1 ms batch: a quick figure between criterion runs, the batches a real-time run
 //! must fit into its millisecond, and a target for `perf record` that leaves the start-up out.
 //!
-//! `cargo run --release --example array_scene -- [air|wall|default] [SECONDS] [THREADS]`
+//! `cargo run --release --example array_scene -- [air|wall|default] [SECONDS] [THREADS] [RECALL]`
+//! (RECALL: `simulation.recall_equilibria`, default that of the configuration).
 
 use std::time::Instant;
 
@@ -21,6 +22,7 @@ fn main() {
     let scene = args.get(1).map_or("wall", String::as_str);
     let seconds: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1.0);
     let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let recall: Option<usize> = args.get(4).and_then(|s| s.parse().ok());
     let obstacles = match scene {
         "air" | "default" => "",
         "wall" => WALL,
@@ -38,7 +40,10 @@ fn main() {
              [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\noffset_deg = -25.0\nphase_deg = -90.0\n{obstacles}"
         )
     };
-    let s = Scenario::from_toml(&text, "array_scene").expect("scenario");
+    let mut s = Scenario::from_toml(&text, "array_scene").expect("scenario");
+    if let Some(n) = recall {
+        s.simulation.recall_equilibria = n;
+    }
     let origin = Origin {
         name: "array_scene".into(),
         dir: ".".into(),

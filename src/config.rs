@@ -119,6 +119,9 @@ pub struct SimulationConfig {
     pub statics_tolerance: f64,
     /// Threads stepping the whiskers (0 = one per available core). Results do not depend on it.
     pub threads: usize,
+    /// Equilibria remembered per whisker, recalled when the same problem comes back (a
+    /// periodic scene) instead of solved again; 0 = solve every time.
+    pub recall_equilibria: usize,
 }
 
 impl Default for SimulationConfig {
@@ -134,6 +137,7 @@ impl Default for SimulationConfig {
             drift_tolerance: 0.002,
             statics_tolerance: 1e-6,
             threads: 0,
+            recall_equilibria: 1024,
         }
     }
 }

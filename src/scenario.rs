@@ -60,6 +60,9 @@ impl Origin {
     }
 }
 
+/// Most equilibria a whisker may remember (`simulation.recall_equilibria`; ~0.6 kB each).
+const MAX_RECALL: usize = 16_384;
+
 fn invalid(origin: &Origin, key: impl Into<String>, message: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
         origin: origin.name.clone(),
@@ -146,12 +149,23 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             format!("{} must lie in (0, 0.1]", sim.statics_tolerance),
         ));
     }
-    let params = SimParams {
+    if sim.recall_equilibria > MAX_RECALL {
+        return Err(invalid(
+            origin,
+            "simulation.recall_equilibria",
+            format!(
+                "{} is outside 0..=16384 (equilibria remembered per whisker; 0 = none)",
+                sim.recall_equilibria
+            ),
+        ));
+    }
+    let mut params = SimParams {
         dt: 1.0 / sim.physics_rate_hz as f64,
         modes: sim.modes,
         statics_interval: sim.statics_interval_ticks,
         drift_tolerance: sim.drift_tolerance,
         statics_tolerance: sim.statics_tolerance,
+        recall_equilibria: sim.recall_equilibria,
     };
 
     // Whiskers: the preset's (in table order), overridden by [[whiskers]] entries of the same
@@ -285,6 +299,10 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             "simulation.threads",
             format!("{} is outside 0..=256 (0 = one per core)", sim.threads),
         ));
+    }
+    if obstacles.is_empty() {
+        // Nothing to touch, nothing to solve: no room kept for equilibria.
+        params.recall_equilibria = 0;
     }
     let threads = match sim.threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),

@@ -43,6 +43,8 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("bad drift tolerance", sim("drift_tolerance = 0.9"), vec!["simulation.drift_tolerance"]),
         ("bad statics tolerance", sim("statics_tolerance = 0.0"), vec!["simulation.statics_tolerance"]),
         ("too many threads", sim("threads = 100000"), vec!["simulation.threads"]),
+        ("too many recalled equilibria", sim("recall_equilibria = 100000"), vec!["simulation.recall_equilibria", "16384"]),
+        ("negative recalled equilibria", sim("recall_equilibria = -1"), vec!["simulation.recall_equilibria"]),
         // Whiskers.
         ("no whisker", "[simulation]\nmodes = 8\n".into(), vec!["whiskers", "[array]"]),
         ("empty whisker name", "[[whiskers]]\nname = \"\"\nlength_mm = 28.5\nbase_radius_um = 36.5\n".into(), vec!["whiskers[0].name"]),

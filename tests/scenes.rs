@@ -363,3 +363,72 @@ fn a_solve_at_every_step_sticks_through_a_stroke_reversal_on_the_grid() {
         "R_C5 slides into the reversal: {phases:?}"
     );
 }
+
+/// Whisking periodically against a wall meets the same equilibrium problems every cycle, and
+/// the whiskers answer them from memory (`simulation.recall_equilibria`) instead of solving
+/// them again. What that changes is round-off: the same events at the same ticks, κ_qs and κ
+/// the same to far below the track's tolerance (1e-6) — while most problems are recalled.
+#[test]
+fn recalled_equilibria_change_only_round_off() {
+    let text = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 8\n\
+        [array]\npreset = \"rat-right\"\n\
+        [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 45.0\n\
+        offset_deg = -25.0\nphase_deg = -90.0\n\
+        [[obstacles]]\nkind = \"wall\"\npoint_mm = [12.6, 0.0]\nnormal = [-1.0, 0.0]\n\
+        friction = 0.4\n";
+    let names = ["R_B3", "R_C2", "R_C3", "R_D3", "R_E4"];
+    let run = |recall: usize| {
+        let mut b = build_text(text).unwrap();
+        b.whiskers.retain(|w| names.contains(&w.name.as_str()));
+        b.params.recall_equilibria = recall;
+        let mut st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
+        let mut frames = Vec::new();
+        while st.time() < 0.6 - 1e-9 {
+            st.advance(20);
+            frames.push(st.frame().to_vec());
+        }
+        let counts = st
+            .sims()
+            .iter()
+            .map(|s| s.recall_counts())
+            .fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1));
+        (frames, counts)
+    };
+    let (solved, (none, _)) = run(0);
+    let (recalled, (hits, solves)) = run(1024);
+    assert_eq!(none, 0, "nothing is recalled without room");
+    assert!(
+        hits > solves,
+        "most problems come back: {hits} recalled, {solves} solved"
+    );
+    let mut peak = [0.0f64; 5];
+    for f in &solved {
+        for (p, s) in peak.iter_mut().zip(f) {
+            *p = p.max(s.kappa_per_m.abs());
+        }
+    }
+    let mut events = 0;
+    for (k, (a, b)) in solved.iter().zip(&recalled).enumerate() {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            let at = format!("{} at {} ms", names[i], k + 1);
+            assert_eq!(
+                (x.phase, x.events, x.flags),
+                (y.phase, y.events, y.flags),
+                "{at}"
+            );
+            assert!(
+                (x.kappa_per_m - y.kappa_per_m).abs() <= 1e-7 * peak[i],
+                "κ of {at}"
+            );
+            assert!(
+                (x.kappa_qs_per_m - y.kappa_qs_per_m).abs() <= 1e-9 * peak[i],
+                "κ_qs of {at}"
+            );
+            events += (x.events != 0) as usize;
+        }
+    }
+    assert!(
+        events >= 40,
+        "contacts, slides, rolls and detachments: {events}"
+    );
+}

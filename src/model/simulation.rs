@@ -26,6 +26,7 @@
 pub mod drift;
 mod events;
 mod landing;
+mod recall;
 pub mod track;
 mod transitions;
 
@@ -135,6 +136,9 @@ pub struct SimParams {
     /// Bound on the estimated interpolation error of the quasi-static track between knots,
     /// relative to the base moment (absolute in ε); the knot interval adapts to it.
     pub statics_tolerance: f64,
+    /// Equilibria remembered per whisker and recalled when the same problem comes back (a
+    /// periodic scene); 0 solves every time.
+    pub recall_equilibria: usize,
 }
 
 impl Default for SimParams {
@@ -145,6 +149,7 @@ impl Default for SimParams {
             statics_interval: 200,
             drift_tolerance: 0.002,
             statics_tolerance: 1e-6,
+            recall_equilibria: 1024,
         }
     }
 }
@@ -561,6 +566,9 @@ pub struct WhiskerSim {
     /// The equilibrium the whisker was released from (a landing starts from it): obstacle,
     /// unknowns, and the whisker's tangent angle at the contact [rad].
     released: Option<(usize, Unknowns, f64)>,
+    /// Solves remembered for the same problem met again (interior mutability: solving is
+    /// logically pure).
+    recall: std::cell::RefCell<recall::Recall>,
 }
 
 /// Base point of a base at rest, keyed by the pose (position [m], angle [rad]) it was computed for.
@@ -627,6 +635,9 @@ impl WhiskerSim {
             interp_cache: std::cell::Cell::new(None),
             cubics: None,
             released: None,
+            recall: std::cell::RefCell::new(recall::Recall::with_capacity(
+                params.recall_equilibria,
+            )),
             bank,
             free,
             setup,
@@ -634,6 +645,11 @@ impl WhiskerSim {
         };
         sim.set_free_basis();
         sim
+    }
+
+    /// Equilibria recalled, and solved, so far (see [`SimParams::recall_equilibria`]).
+    pub fn recall_counts(&self) -> (u64, u64) {
+        self.recall.borrow().counts()
     }
 
     /// The setup.
@@ -974,12 +990,10 @@ impl WhiskerSim {
         let clamp = self.clamp_at(&b);
         let mut spec = *spec_base;
         spec.surface = self.surface_at(&scene.obstacles[obstacle], feature, t);
-        let r = if continued {
-            statics::solve_runtime_continued(&clamp, &spec, warm)
-        } else {
-            statics::solve_runtime(&clamp, &spec, warm)
-        };
-        let sol = r?;
+        let sol = self
+            .recall
+            .borrow_mut()
+            .solve(&clamp, &spec, warm, continued)?;
         let motion = self.motion_at(&b, obstacle, scene);
         let rates = sol.rates(&clamp, &spec, &motion);
         let k = self.pack(t, clamp, spec, sol, rates, &b);
@@ -1353,6 +1367,7 @@ impl WhiskerSim {
             ignore: None,
         };
         self.released = None;
+        self.recall.get_mut().clear();
         self.second = false;
         self.node = None;
         self.friction_switches = (f64::NAN, 0);

@@ -1,0 +1,363 @@
+//! Equilibria recalled instead of solved again.
+//!
+//! An equilibrium is a function of the base (position, angle, rest shape) and of the contact
+//! (surface, contact point, friction law): the run-time solve of the same problem from a nearby
+//! start returns the same solution, to its own remainder (1e-10 of the load). A whisker that
+//! whisks periodically against obstacles at rest meets the same problems every cycle — the
+//! drive repeats and the knots fall on the step grid — so its solves are remembered, and a
+//! problem met again is answered from memory. Only the solution is recalled; the knot's rates
+//! are computed again for the motion at hand.
+//!
+//! The same problem means: the same base position, rest shape and contact, a base angle within
+//! [`ANGLE_TOL_RAD`] and, for a stuck contact, the place where it stuck within the same bound
+//! (event instants, and with them these, differ by round-off from cycle to cycle); and the same
+//! start, to [`START_TOL`], with at least the iterations the solve asked for — so the recalled
+//! solution is the one Newton reaches from that start, on the same branch. Away from folds the
+//! solution moves by ~1e-11 of the load within these bounds, below the solver's own remainder.
+//! Near a fold, where the solution is ill-determined anyway, recalling changes the results no
+//! more than moving Newton's starts by 1e-9 does (BENCHMARKS.md, eighth session).
+//!
+//! Fixed size, allocated with the whisker (`simulation.recall_equilibria` entries): sets of
+//! [`WAYS`] entries indexed by the base angle, the oldest entry of a set replaced first.
+
+use crate::model::statics::{self, Clamp, ContactSpec, Friction, Solution, StaticsError, Unknowns};
+
+/// Entries per set.
+pub const WAYS: usize = 4;
+/// Base angles (and anchors of stuck contacts) closer than this belong to the same problem
+/// [rad; reduced length for anchors]. Cycle to cycle they differ by 1e-16–1e-10.
+pub const ANGLE_TOL_RAD: f64 = 1e-12;
+/// Largest distance of a start from the start a remembered solution was solved from that
+/// recalls it (relative to the load in m₀ and F, absolute in σ_c). Cycle to cycle the track's
+/// starts differ by 1e-12–1e-9; the solutions Newton reaches from starts this close differ by
+/// its remainder.
+pub const START_TOL: f64 = 1e-8;
+/// Width of the angle bins that index the sets [rad].
+const BIN_RAD: f64 = 1e-6;
+// A problem within the tolerance lies in its own bin or the next one (`lookup`).
+const _: () = assert!(2.0 * ANGLE_TOL_RAD < BIN_RAD);
+/// Smallest load the distance of two unknowns is relative to (reduced; the track's moment
+/// floor, κ ≈ 0.3 /m on a 3 cm whisker).
+const LOAD_FLOOR: f64 = 0.01;
+
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    /// Store order.
+    stamp: u64,
+    clamp: Clamp,
+    spec: ContactSpec,
+    start: Unknowns,
+    /// Solved with the continuation's iterations (a full solve from the same start reaches
+    /// the same solution; the converse need not hold).
+    continued: bool,
+    sol: Solution,
+}
+
+/// Remembered solves of one whisker.
+#[derive(Debug, Clone, Default)]
+pub struct Recall {
+    entries: Vec<Option<Entry>>,
+    sets: usize,
+    clock: u64,
+    hits: u64,
+    solves: u64,
+}
+
+/// How far apart two sets of unknowns are: relative to the load in m₀ and F (above
+/// [`LOAD_FLOOR`]), absolute in σ_c.
+fn distance(a: &Unknowns, b: &Unknowns) -> f64 {
+    let load = a.force[0].hypot(a.force[1]).max(a.m0.abs()).max(LOAD_FLOOR);
+    let dl = (a.m0 - b.m0)
+        .abs()
+        .max((a.force[0] - b.force[0]).abs())
+        .max((a.force[1] - b.force[1]).abs());
+    (dl / load).max((a.sigma - b.sigma).abs())
+}
+
+/// Whether two contacts are the same problem: equal but for where a stuck contact stuck,
+/// which may differ by [`ANGLE_TOL_RAD`].
+fn same_contact(a: &ContactSpec, b: &ContactSpec) -> bool {
+    match (a.friction, b.friction) {
+        (
+            Friction::Stick {
+                anchor: a0,
+                sigma: s0,
+            },
+            Friction::Stick {
+                anchor: a1,
+                sigma: s1,
+            },
+        ) => {
+            (a0 - a1).abs() <= ANGLE_TOL_RAD
+                && (s0 - s1).abs() <= ANGLE_TOL_RAD
+                && ContactSpec {
+                    friction: b.friction,
+                    ..*a
+                } == *b
+        }
+        _ => a == b,
+    }
+}
+
+fn same_base(a: &Clamp, b: &Clamp) -> bool {
+    (a.angle - b.angle).abs() <= ANGLE_TOL_RAD
+        && a.base == b.base
+        && a.curvature == b.curvature
+        && a.sigma_tip == b.sigma_tip
+}
+
+impl Recall {
+    /// Room for `capacity` equilibria (rounded up to whole sets; 0: nothing is remembered).
+    pub fn with_capacity(capacity: usize) -> Self {
+        let sets = capacity.div_ceil(WAYS);
+        Self {
+            entries: vec![None; sets * WAYS],
+            sets,
+            clock: 0,
+            hits: 0,
+            solves: 0,
+        }
+    }
+
+    /// Forgets everything (keeps the room).
+    pub fn clear(&mut self) {
+        self.entries.fill(None);
+    }
+
+    /// Problems answered from memory, and problems solved, so far.
+    pub fn counts(&self) -> (u64, u64) {
+        (self.hits, self.solves)
+    }
+
+    fn set_of(&self, angle: f64) -> usize {
+        ((angle / BIN_RAD).floor().rem_euclid(self.sets as f64)) as usize
+    }
+
+    fn lookup(
+        &self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: &Unknowns,
+        continued: bool,
+    ) -> Option<Solution> {
+        if self.sets == 0 {
+            return None;
+        }
+        let lo = self.set_of(clamp.angle - ANGLE_TOL_RAD);
+        let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD);
+        let sets = [lo, hi];
+        let sets = if lo == hi { &sets[..1] } else { &sets[..] };
+        sets.iter()
+            .flat_map(|&s| self.entries[s * WAYS..(s + 1) * WAYS].iter().flatten())
+            .find(|e| {
+                same_base(&e.clamp, clamp)
+                    && same_contact(&e.spec, spec)
+                    && distance(&e.start, start) <= START_TOL
+                    && (e.continued || !continued)
+            })
+            .map(|e| e.sol)
+    }
+
+    fn store(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: &Unknowns,
+        continued: bool,
+        sol: &Solution,
+    ) {
+        if self.sets == 0 {
+            return;
+        }
+        self.clock += 1;
+        let s = self.set_of(clamp.angle);
+        let ways = &mut self.entries[s * WAYS..(s + 1) * WAYS];
+        let oldest = (0..WAYS)
+            .min_by_key(|&i| ways[i].map_or(0, |e| e.stamp))
+            .unwrap_or(0);
+        ways[oldest] = Some(Entry {
+            stamp: self.clock,
+            clamp: *clamp,
+            spec: *spec,
+            start: *start,
+            continued,
+            sol: *sol,
+        });
+    }
+
+    /// The equilibrium of `spec` at `clamp` from `start`: recalled, or solved with the run-time
+    /// integrator (at most the continuation's iterations when `continued`) and remembered.
+    pub fn solve(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: Unknowns,
+        continued: bool,
+    ) -> Result<Solution, StaticsError> {
+        if let Some(sol) = self.lookup(clamp, spec, &start, continued) {
+            self.hits += 1;
+            return Ok(sol);
+        }
+        self.solves += 1;
+        let r = if continued {
+            statics::solve_runtime_continued(clamp, spec, start)
+        } else {
+            statics::solve_runtime(clamp, spec, start)
+        };
+        if let Ok(sol) = &r {
+            self.store(clamp, spec, &start, continued, sol);
+        }
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::statics::{Surface, WhiskerPoint};
+
+    /// A straight whisker along x pushed down by a point above it, 70 % of the way out.
+    fn problem(angle: f64) -> (Clamp, ContactSpec, Unknowns) {
+        let clamp = Clamp {
+            base: [0.0, 0.0],
+            angle,
+            curvature: 0.1,
+            sigma_tip: 0.95,
+        };
+        let spec = ContactSpec {
+            surface: Surface::Point { p: [0.7, 0.08] },
+            at: WhiskerPoint::Interior,
+            mu: 0.3,
+            friction: Friction::Slide { dir: 1.0 },
+            side: 1.0,
+            orient: 1.0,
+        };
+        let start = Unknowns {
+            m0: 0.0,
+            force: [0.0, 0.0],
+            sigma: 0.7,
+        };
+        (clamp, spec, start)
+    }
+
+    #[test]
+    fn the_same_problem_is_recalled_and_any_other_solved() {
+        let (clamp, spec, start) = problem(0.0);
+        let mut r = Recall::with_capacity(64);
+        let first = r.solve(&clamp, &spec, start, false).expect("solves");
+        assert!(
+            first.x.force[1].abs() > 1e-3,
+            "the point deflects the whisker"
+        );
+        assert_eq!(r.counts(), (0, 1));
+        assert_eq!(r.solve(&clamp, &spec, start, false).unwrap(), first);
+        assert_eq!(r.counts(), (1, 1));
+        // A continuation (fewer iterations) might stop where the full solve went on: solved.
+        assert_eq!(r.solve(&clamp, &spec, start, true).unwrap(), first);
+        assert_eq!(r.counts(), (1, 2));
+
+        // Within the angle tolerance: recalled, and a fresh solve agrees to ~1e-11 of the load.
+        let near = Clamp {
+            angle: 0.6 * ANGLE_TOL_RAD,
+            ..clamp
+        };
+        assert_eq!(r.solve(&near, &spec, start, false).unwrap(), first);
+        assert_eq!(r.counts(), (2, 2));
+        let fresh = statics::solve_runtime(&near, &spec, start).unwrap();
+        assert!(
+            distance(&fresh.x, &first.x) < 1e-10,
+            "{:?} vs {:?}",
+            fresh.x,
+            first.x
+        );
+
+        // Another angle, another start, another contact, another base: solved.
+        let other = Clamp {
+            angle: 1e-9,
+            ..clamp
+        };
+        let moved = r.solve(&other, &spec, start, false).unwrap();
+        assert_ne!(moved, first);
+        assert_eq!(moved, statics::solve_runtime(&other, &spec, start).unwrap());
+        let nudged = Unknowns {
+            sigma: 0.7 + 1e-6,
+            ..start
+        };
+        r.solve(&clamp, &spec, nudged, false).unwrap();
+        let sticks = ContactSpec {
+            friction: Friction::Stick {
+                anchor: first.slip,
+                sigma: first.x.sigma,
+            },
+            ..spec
+        };
+        r.solve(&clamp, &sticks, first.x, false).unwrap();
+        let shifted = Clamp {
+            base: [1e-12, 0.0],
+            ..clamp
+        };
+        r.solve(&shifted, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (2, 6));
+    }
+
+    #[test]
+    fn a_continuation_answers_a_full_solve_from_its_start() {
+        let (clamp, spec, start) = problem(0.0);
+        let mut r = Recall::with_capacity(64);
+        let cont = r
+            .solve(&clamp, &spec, start, true)
+            .expect("converges in few iterations");
+        assert_eq!(r.solve(&clamp, &spec, start, false).unwrap(), cont);
+        assert_eq!(r.solve(&clamp, &spec, start, true).unwrap(), cont);
+        assert_eq!(r.counts(), (2, 1));
+    }
+
+    #[test]
+    fn a_stuck_contact_is_the_same_only_where_it_stuck() {
+        let (_, spec, _) = problem(0.0);
+        let at = |anchor: f64| ContactSpec {
+            friction: Friction::Stick { anchor, sigma: 0.7 },
+            ..spec
+        };
+        assert!(same_contact(&at(0.5), &at(0.5 + 0.5 * ANGLE_TOL_RAD)));
+        assert!(!same_contact(&at(0.5), &at(0.5 + 1e-6)));
+        assert!(!same_contact(&at(0.5), &spec));
+        let back = ContactSpec {
+            friction: Friction::Slide { dir: -1.0 },
+            ..spec
+        };
+        assert!(!same_contact(&spec, &back));
+    }
+
+    #[test]
+    fn without_room_nothing_is_remembered_and_clear_forgets() {
+        let (clamp, spec, start) = problem(0.0);
+        let mut none = Recall::with_capacity(0);
+        none.solve(&clamp, &spec, start, false).unwrap();
+        none.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(none.counts(), (0, 2));
+        let mut r = Recall::with_capacity(8);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        r.clear();
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (0, 2));
+    }
+
+    #[test]
+    fn a_full_set_forgets_its_oldest_entry() {
+        // One set: every angle maps to it.
+        let mut r = Recall::with_capacity(WAYS);
+        let angles: Vec<f64> = (0..=WAYS).map(|i| 1e-3 * i as f64).collect();
+        for &a in &angles {
+            let (clamp, spec, start) = problem(a);
+            r.solve(&clamp, &spec, start, false).unwrap();
+        }
+        assert_eq!(r.counts(), (0, WAYS as u64 + 1));
+        let (clamp, spec, start) = problem(angles[WAYS]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (1, WAYS as u64 + 1), "the newest is kept");
+        let (clamp, spec, start) = problem(angles[0]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (1, WAYS as u64 + 2), "the oldest was replaced");
+    }
+}
