@@ -110,8 +110,28 @@ impl WhiskerSim {
         if st.b.sol.end.max_deflection > LARGE_DEFLECTION_RAD {
             self.flags |= flag::LARGE_DEFLECTION;
         }
-        self.second = self.touches_another(scene, &st, &st.b);
+        self.second = self.knot_touches_another(scene, &st, &st.b);
         self.phase = Phase::Contact(st);
+    }
+
+    /// [`Self::touches_another`], remembered with knot `k`'s equilibrium while the obstacles
+    /// are at rest (the same equilibrium meets the same obstacles).
+    fn knot_touches_another(&self, scene: &Scene, st: &ContactState, k: &Knot) -> bool {
+        let at_rest = scene.obstacles.iter().all(|o| o.velocity == [0.0, 0.0]);
+        if !at_rest {
+            return self.touches_another(scene, st, k);
+        }
+        let known = self
+            .recall
+            .borrow_mut()
+            .touches(&k.clamp, &k.spec, &k.sol.x, st.obstacle);
+        known.unwrap_or_else(|| {
+            let t = self.touches_another(scene, st, k);
+            self.recall
+                .borrow_mut()
+                .note_touches(&k.clamp, &k.spec, &k.sol.x, st.obstacle, t);
+            t
+        })
     }
 
     /// Whether the deflected whisker at knot `k` (approximated by base → contact → straight

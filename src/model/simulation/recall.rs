@@ -51,6 +51,9 @@ struct Entry {
     /// the same solution; the converse need not hold).
     continued: bool,
     sol: Solution,
+    /// Whether the equilibrium, touching obstacle `.0`, enters another obstacle or the same
+    /// one elsewhere (obstacles at rest), once computed.
+    touches: Option<(usize, bool)>,
 }
 
 /// Remembered solves of one whisker.
@@ -182,7 +185,49 @@ impl Recall {
             start: *start,
             continued,
             sol: *sol,
+            touches: None,
         });
+    }
+
+    /// The entry holding solution `x` of `spec` at `clamp` (as solved or recalled: `x` bit for
+    /// bit).
+    fn entry_of(&mut self, clamp: &Clamp, spec: &ContactSpec, x: &Unknowns) -> Option<&mut Entry> {
+        if self.sets == 0 {
+            return None;
+        }
+        let s = self.set_of(clamp.angle);
+        self.entries[s * WAYS..(s + 1) * WAYS]
+            .iter_mut()
+            .flatten()
+            .find(|e| e.sol.x == *x && same_base(&e.clamp, clamp) && same_contact(&e.spec, spec))
+    }
+
+    /// Whether the remembered equilibrium `x` of `spec` at `clamp`, touching `obstacle`, enters
+    /// another obstacle (see `touches_another`), if known. Valid while the obstacles are at
+    /// rest.
+    pub fn touches(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        x: &Unknowns,
+        obstacle: usize,
+    ) -> Option<bool> {
+        let e = self.entry_of(clamp, spec, x)?;
+        e.touches.filter(|t| t.0 == obstacle).map(|t| t.1)
+    }
+
+    /// Remembers [`Self::touches`] for equilibrium `x`, if it is remembered.
+    pub fn note_touches(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        x: &Unknowns,
+        obstacle: usize,
+        touches: bool,
+    ) {
+        if let Some(e) = self.entry_of(clamp, spec, x) {
+            e.touches = Some((obstacle, touches));
+        }
     }
 
     /// The equilibrium of `spec` at `clamp` from `start`: recalled, or solved with the run-time
