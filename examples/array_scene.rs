@@ -59,6 +59,13 @@ fn main() {
     let whiskers = st.frame().len();
     let mut in_contact = 0usize;
     let mut batch_us = Vec::with_capacity(batches as usize);
+    let recalled = |st: &Stepper| {
+        st.sims()
+            .iter()
+            .map(|s| s.recall_counts())
+            .fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1))
+    };
+    let before = recalled(&st);
     let start = Instant::now();
     for _ in 0..batches {
         let t = Instant::now();
@@ -71,6 +78,8 @@ fn main() {
             .count();
     }
     let el = start.elapsed().as_secs_f64();
+    let after = recalled(&st);
+    let (hits, solves) = (after.0 - before.0, after.1 - before.1);
     let batch_s = every as f64 / b.physics_rate_hz as f64;
     let per_ms = el * 1e-3 / (batches as f64 * batch_s);
     batch_us.sort_by(f64::total_cmp);
@@ -90,5 +99,9 @@ fn main() {
         q(0.99),
         q(0.999),
         q(1.0)
+    );
+    println!(
+        "  equilibria: {hits} recalled, {solves} solved ({:.0} % recalled)",
+        100.0 * hits as f64 / (hits + solves).max(1) as f64
     );
 }
