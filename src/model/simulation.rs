@@ -327,8 +327,23 @@ const MAX_BREAKPOINTS_PER_STEP: usize = 64;
 /// reaches the sliding equilibrium it slips to (see `slip_through_fold`).
 const SLIP_HOMOTOPY_STEPS: usize = 4;
 
+/// Event instants are located to this [s] (regula falsi between knots), …
+const EVENT_TIME_TOL_S: f64 = 1e-12;
+/// … the end of a branch to this (bisection on solves, which fail past it) …
+const FOLD_TIME_TOL_S: f64 = 1e-8;
+/// … and a first touch to this (bisection on the rest shape's penetration).
+const CONTACT_TIME_TOL_S: f64 = 1e-13;
+
+/// A tolerance in time at `t` [s]: `abs`, or 8 ulps of t where that is coarser (after about
+/// 10⁴ s). Absolute, so that the same event whisk after whisk is located by the same iterations
+/// (a tolerance relative to t would stop them elsewhere every cycle, and the solves at the
+/// event would not repeat).
+fn time_tol(abs: f64, t: f64) -> f64 {
+    abs.max(8.0 * f64::EPSILON * t.abs())
+}
+
 /// Friction transitions this close in time [s] fall at one instant (event locations differ by
-/// round-off, ~1e-10 s at most; a physics step is 50 µs at 20 kHz).
+/// round-off, ~1e-12 s; a physics step is 50 µs at 20 kHz).
 const FRICTION_INSTANT_S: f64 = 1e-9;
 
 /// How close to the tip (reduced arc length, 3 µm on a 3 cm whisker) a tangent contact's
@@ -1552,7 +1567,7 @@ impl WhiskerSim {
     ) -> (f64, Touch) {
         let o = &scene.obstacles[i];
         for _ in 0..80 {
-            if hi - lo <= 1e-12 * hi.abs().max(1e-3) {
+            if hi - lo <= time_tol(CONTACT_TIME_TOL_S, hi) {
                 break;
             }
             let mid = 0.5 * (lo + hi);

@@ -180,7 +180,7 @@ impl WhiskerSim {
         })
     }
 
-    /// Root of event function `e` between knots a and b, to 1e-10 of t (regula falsi with the
+    /// Root of event function `e` between knots a and b, to [`EVENT_TIME_TOL_S`] (regula falsi with the
     /// Anderson–Björck modification, on solves).
     pub(super) fn locate_event(
         &self,
@@ -193,7 +193,7 @@ impl WhiskerSim {
         let mut ghi = self.event_values(scene, st, &hi)[e];
         let mut side = 0;
         for _ in 0..60 {
-            let tol = 1e-10 * hi.t.abs().max(1e-3);
+            let tol = time_tol(EVENT_TIME_TOL_S, hi.t);
             if hi.t - lo.t <= tol {
                 break;
             }
@@ -249,8 +249,8 @@ impl WhiskerSim {
         };
         let (mut lo, mut hi) = (st.a, tb);
         for _ in 0..40 {
-            // To 10 ns (or 1e-9 of t): far below a step, and each halving is a solve.
-            if hi - lo.t <= (1e-9 * hi.abs()).max(1e-8) {
+            // To 10 ns: far below a step, and each halving is a solve.
+            if hi - lo.t <= time_tol(FOLD_TIME_TOL_S, hi) {
                 break;
             }
             let tm = 0.5 * (lo.t + hi);

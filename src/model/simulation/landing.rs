@@ -475,7 +475,7 @@ impl WhiskerSim {
                         sigma: self.sigma_tip - 1e-9,
                         ..sol.x
                     };
-                    match statics::solve_runtime(&clamp, &tangent, warm) {
+                    match self.recall.get_mut().solve(&clamp, &tangent, warm, false) {
                         Ok(sol) => {
                             (feat, spec, x, done) = (flat, tangent, sol.x, hi);
                             past_flat = None;
@@ -486,7 +486,7 @@ impl WhiskerSim {
                 }
                 let next = (done + step).min(1.0);
                 spec.surface = surface_at(next);
-                match statics::solve_runtime_continued(&clamp, &spec, x) {
+                match self.recall.get_mut().solve(&clamp, &spec, x, true) {
                     Ok(sol) if spec.at == WhiskerPoint::Tip && tip_past_flat(&spec, &sol) => {
                         past_flat = Some((next, sol));
                         step = 0.5 * (next - done);

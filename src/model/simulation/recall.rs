@@ -18,9 +18,12 @@
 //! more than moving Newton's starts by 1e-9 does (BENCHMARKS.md, eighth session).
 //!
 //! Fixed size, allocated with the whisker (`simulation.recall_equilibria` entries): sets of
-//! [`WAYS`] entries indexed by the base angle, the oldest entry of a set replaced first.
+//! [`WAYS`] entries indexed by the base angle; the entry of a set least recently stored or
+//! recalled is replaced first.
 
-use crate::model::statics::{self, Clamp, ContactSpec, Friction, Solution, StaticsError, Unknowns};
+use crate::model::statics::{
+    self, Clamp, ContactSpec, Friction, Solution, StaticsError, Surface, Unknowns, WhiskerPoint,
+};
 
 /// Entries per set.
 pub const WAYS: usize = 4;
@@ -32,8 +35,10 @@ pub const ANGLE_TOL_RAD: f64 = 1e-12;
 /// starts differ by 1e-12–1e-9; the solutions Newton reaches from starts this close differ by
 /// its remainder.
 pub const START_TOL: f64 = 1e-8;
+/// Width of the bins of surface position that index the sets (reduced).
+const SURFACE_BIN: f64 = 1e-9;
 /// Width of the angle bins that index the sets [rad].
-const BIN_RAD: f64 = 1e-6;
+const BIN_RAD: f64 = 1e-11;
 // A problem within the tolerance lies in its own bin or the next one (`lookup`).
 const _: () = assert!(2.0 * ANGLE_TOL_RAD < BIN_RAD);
 /// Smallest load the distance of two unknowns is relative to (reduced; the track's moment
@@ -42,7 +47,7 @@ const LOAD_FLOOR: f64 = 0.01;
 
 #[derive(Debug, Clone, Copy)]
 struct Entry {
-    /// Store order.
+    /// When last stored or recalled.
     stamp: u64,
     clamp: Clamp,
     spec: ContactSpec,
@@ -77,10 +82,11 @@ fn distance(a: &Unknowns, b: &Unknowns) -> f64 {
     (dl / load).max((a.sigma - b.sigma).abs())
 }
 
-/// Whether two contacts are the same problem: equal but for where a stuck contact stuck,
-/// which may differ by [`ANGLE_TOL_RAD`].
+/// Whether two contacts are the same problem: equal but for where the surface lies and where a
+/// stuck contact stuck, which may differ by [`ANGLE_TOL_RAD`] (a surface moved onto the
+/// whisker at a landing, and event locations, differ by round-off from cycle to cycle).
 fn same_contact(a: &ContactSpec, b: &ContactSpec) -> bool {
-    match (a.friction, b.friction) {
+    let friction = match (a.friction, b.friction) {
         (
             Friction::Stick {
                 anchor: a0,
@@ -90,15 +96,40 @@ fn same_contact(a: &ContactSpec, b: &ContactSpec) -> bool {
                 anchor: a1,
                 sigma: s1,
             },
-        ) => {
-            (a0 - a1).abs() <= ANGLE_TOL_RAD
-                && (s0 - s1).abs() <= ANGLE_TOL_RAD
-                && ContactSpec {
-                    friction: b.friction,
-                    ..*a
-                } == *b
+        ) => near(a0, a1) && near(s0, s1),
+        (x, y) => x == y,
+    };
+    friction
+        && a.at == b.at
+        && a.mu == b.mu
+        && a.side == b.side
+        && a.orient == b.orient
+        && same_surface(&a.surface, &b.surface)
+}
+
+fn near(a: f64, b: f64) -> bool {
+    (a - b).abs() <= ANGLE_TOL_RAD
+}
+
+fn near2(a: [f64; 2], b: [f64; 2]) -> bool {
+    near(a[0], b[0]) && near(a[1], b[1])
+}
+
+fn same_surface(a: &Surface, b: &Surface) -> bool {
+    match (a, b) {
+        (Surface::Point { p }, Surface::Point { p: q }) => near2(*p, *q),
+        (
+            Surface::Line { p, d, n },
+            Surface::Line {
+                p: p1,
+                d: d1,
+                n: n1,
+            },
+        ) => near2(*p, *p1) && near2(*d, *d1) && near2(*n, *n1),
+        (Surface::Circle { c, r }, Surface::Circle { c: c1, r: r1 }) => {
+            near2(*c, *c1) && near(*r, *r1)
         }
-        _ => a == b,
+        _ => false,
     }
 }
 
@@ -132,12 +163,33 @@ impl Recall {
         (self.hits, self.solves)
     }
 
-    fn set_of(&self, angle: f64) -> usize {
-        ((angle / BIN_RAD).floor().rem_euclid(self.sets as f64)) as usize
+    /// The set of a problem: its angle bin, the kind of its contact and where its surface lies,
+    /// hashed (problems cluster in angle — an event's iterates, the solves at the event, a
+    /// landing's steps — and would crowd one set).
+    fn set_of(&self, angle: f64, spec: &ContactSpec) -> usize {
+        let bin = (angle / BIN_RAD).floor() as i64 as u64;
+        let kind = match spec.friction {
+            Friction::Slide { dir } if dir > 0.0 => 1,
+            Friction::Slide { .. } => 2,
+            Friction::Stick { .. } => 3,
+        } + 4 * u64::from(spec.at == WhiskerPoint::Tip);
+        // Where the surface lies, coarsely (a landing moves it onto the whisker and back, in
+        // steps, at one base angle): two problems within the tolerance fall in different bins
+        // one time in ~10³, and are solved then.
+        let at = match spec.surface {
+            Surface::Point { p } | Surface::Line { p, .. } | Surface::Circle { c: p, .. } => p,
+        };
+        let place = |x: f64| (x / SURFACE_BIN).floor() as i64 as u64;
+        let mut h = bin ^ (kind << 56);
+        for part in [place(at[0]), place(at[1])] {
+            h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+        let h = h.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        ((h >> 32) % self.sets as u64) as usize
     }
 
     fn lookup(
-        &self,
+        &mut self,
         clamp: &Clamp,
         spec: &ContactSpec,
         start: &Unknowns,
@@ -146,19 +198,29 @@ impl Recall {
         if self.sets == 0 {
             return None;
         }
-        let lo = self.set_of(clamp.angle - ANGLE_TOL_RAD);
-        let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD);
+        let lo = self.set_of(clamp.angle - ANGLE_TOL_RAD, spec);
+        let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, spec);
         let sets = [lo, hi];
         let sets = if lo == hi { &sets[..1] } else { &sets[..] };
-        sets.iter()
-            .flat_map(|&s| self.entries[s * WAYS..(s + 1) * WAYS].iter().flatten())
-            .find(|e| {
-                same_base(&e.clamp, clamp)
-                    && same_contact(&e.spec, spec)
-                    && distance(&e.start, start) <= START_TOL
-                    && (e.continued || !continued)
-            })
-            .map(|e| e.sol)
+        self.clock += 1;
+        let clock = self.clock;
+        for &s in sets {
+            let found = self.entries[s * WAYS..(s + 1) * WAYS]
+                .iter_mut()
+                .flatten()
+                .find(|e| {
+                    same_base(&e.clamp, clamp)
+                        && same_contact(&e.spec, spec)
+                        && distance(&e.start, start) <= START_TOL
+                        && (e.continued || !continued)
+                });
+            if let Some(e) = found {
+                // Used again: the last to be replaced.
+                e.stamp = clock;
+                return Some(e.sol);
+            }
+        }
+        None
     }
 
     fn store(
@@ -173,7 +235,7 @@ impl Recall {
             return;
         }
         self.clock += 1;
-        let s = self.set_of(clamp.angle);
+        let s = self.set_of(clamp.angle, spec);
         let ways = &mut self.entries[s * WAYS..(s + 1) * WAYS];
         let oldest = (0..WAYS)
             .min_by_key(|&i| ways[i].map_or(0, |e| e.stamp))
@@ -195,7 +257,7 @@ impl Recall {
         if self.sets == 0 {
             return None;
         }
-        let s = self.set_of(clamp.angle);
+        let s = self.set_of(clamp.angle, spec);
         self.entries[s * WAYS..(s + 1) * WAYS]
             .iter_mut()
             .flatten()
@@ -404,5 +466,58 @@ mod tests {
         let (clamp, spec, start) = problem(angles[0]);
         r.solve(&clamp, &spec, start, false).unwrap();
         assert_eq!(r.counts(), (1, WAYS as u64 + 2), "the oldest was replaced");
+    }
+
+    #[test]
+    fn a_recalled_entry_is_kept_over_one_stored_before_it() {
+        let mut r = Recall::with_capacity(WAYS);
+        let angles: Vec<f64> = (0..=WAYS).map(|i| 1e-3 * i as f64).collect();
+        for &a in &angles[..WAYS] {
+            let (clamp, spec, start) = problem(a);
+            r.solve(&clamp, &spec, start, false).unwrap();
+        }
+        let (clamp, spec, start) = problem(angles[0]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (1, WAYS as u64));
+        let (clamp, spec, start) = problem(angles[WAYS]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        let (clamp, spec, start) = problem(angles[0]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(r.counts(), (2, WAYS as u64 + 1), "used again, kept");
+        let (clamp, spec, start) = problem(angles[1]);
+        r.solve(&clamp, &spec, start, false).unwrap();
+        assert_eq!(
+            r.counts(),
+            (2, WAYS as u64 + 2),
+            "the least recently used went"
+        );
+    }
+
+    /// A landing moves the surface onto the whisker and back in steps, all at one base angle:
+    /// the steps spread over the table instead of crowding one set, and a surface within the
+    /// tolerance of a remembered one is the same problem.
+    #[test]
+    fn problems_at_one_angle_on_different_surfaces_are_all_kept() {
+        let (clamp, spec, start) = problem(0.0);
+        let at = |dy: f64| ContactSpec {
+            surface: Surface::Point {
+                p: [0.7, 0.08 + dy],
+            },
+            ..spec
+        };
+        let mut r = Recall::with_capacity(256);
+        let steps: Vec<f64> = (0..3 * WAYS)
+            .map(|i| 1.234_567e-4 * i as f64 + 3.3e-7)
+            .collect();
+        for &dy in &steps {
+            r.solve(&clamp, &at(dy), start, true).unwrap();
+        }
+        for &dy in &steps {
+            r.solve(&clamp, &at(dy + 0.5 * ANGLE_TOL_RAD), start, true)
+                .unwrap();
+        }
+        let n = steps.len() as u64;
+        assert_eq!(r.counts(), (n, n));
+        assert!(!same_surface(&at(0.0).surface, &at(1e-9).surface));
     }
 }
