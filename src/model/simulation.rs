@@ -1010,7 +1010,7 @@ impl WhiskerSim {
             .borrow_mut()
             .solve(&clamp, &spec, warm, continued)?;
         let motion = self.motion_at(&b, obstacle, scene);
-        let rates = sol.rates(&clamp, &spec, &motion);
+        let rates = self.recall.borrow_mut().rates(&clamp, &spec, &sol, &motion);
         let k = self.pack(t, clamp, spec, sol, rates, &b);
         // A knot must be usable for interpolation: finite, and with rates that a quasi-static
         // description can follow (a knot beyond that counts as the end of the branch).

@@ -22,7 +22,8 @@
 //! recalled is replaced first.
 
 use crate::model::statics::{
-    self, Clamp, ContactSpec, Friction, Solution, StaticsError, Surface, Unknowns, WhiskerPoint,
+    self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
+    WhiskerPoint,
 };
 
 /// Entries per set.
@@ -59,6 +60,9 @@ struct Entry {
     /// Whether the equilibrium, touching obstacle `.0`, enters another obstacle or the same
     /// one elsewhere (obstacles at rest), once computed.
     touches: Option<(usize, bool)>,
+    /// The solution's rates when the base turns at 1 rad/s and nothing else moves, once
+    /// computed (rates are linear in the motion).
+    turning: Option<Rates>,
 }
 
 /// Remembered solves of one whisker.
@@ -248,6 +252,7 @@ impl Recall {
             continued,
             sol: *sol,
             touches: None,
+            turning: None,
         });
     }
 
@@ -289,6 +294,40 @@ impl Recall {
     ) {
         if let Some(e) = self.entry_of(clamp, spec, x) {
             e.touches = Some((obstacle, touches));
+        }
+    }
+
+    /// The rates of solution `sol` of `spec` at `clamp` under `motion`. With the base only
+    /// turning, from the remembered rates per unit turning rate when `sol` is remembered (the
+    /// rates are linear in the motion), else computed.
+    pub fn rates(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        sol: &Solution,
+        motion: &Motion,
+    ) -> Rates {
+        if motion.base_velocity != [0.0, 0.0] || motion.surface_velocity != [0.0, 0.0] {
+            return sol.rates(clamp, spec, motion);
+        }
+        let Some(e) = self.entry_of(clamp, spec, &sol.x) else {
+            return sol.rates(clamp, spec, motion);
+        };
+        let unit = *e.turning.get_or_insert_with(|| {
+            let turning = Motion {
+                angle_rate: 1.0,
+                ..Motion::default()
+            };
+            sol.rates(clamp, spec, &turning)
+        });
+        let w = motion.angle_rate;
+        Rates {
+            m0: unit.m0 * w,
+            force: [unit.force[0] * w, unit.force[1] * w],
+            sigma: unit.sigma * w,
+            end: unit.end.map(|v| v * w),
+            slip: unit.slip * w,
+            normal: unit.normal * w,
         }
     }
 
@@ -519,5 +558,48 @@ mod tests {
         let n = steps.len() as u64;
         assert_eq!(r.counts(), (n, n));
         assert!(!same_surface(&at(0.0).surface, &at(1e-9).surface));
+    }
+
+    /// With the base only turning, the rates come from the remembered rates per unit turning
+    /// rate (they are linear in the motion) and agree with computing them.
+    #[test]
+    fn rates_of_a_remembered_solution_scale_with_the_turning_rate() {
+        let (clamp, spec, start) = problem(0.0);
+        let mut r = Recall::with_capacity(64);
+        let sol = r.solve(&clamp, &spec, start, false).unwrap();
+        for w in [2.0, -0.7, 13.0] {
+            let turning = Motion {
+                angle_rate: w,
+                ..Motion::default()
+            };
+            let (got, want) = (
+                r.rates(&clamp, &spec, &sol, &turning),
+                sol.rates(&clamp, &spec, &turning),
+            );
+            let pairs = [
+                (got.m0, want.m0),
+                (got.force[0], want.force[0]),
+                (got.force[1], want.force[1]),
+                (got.sigma, want.sigma),
+                (got.slip, want.slip),
+                (got.normal, want.normal),
+            ];
+            for (g, e) in pairs.into_iter().chain(got.end.into_iter().zip(want.end)) {
+                assert!(
+                    (g - e).abs() <= 1e-12 * (1.0 + e.abs()),
+                    "{g} vs {e} at {w} rad/s"
+                );
+            }
+            assert!(got.m0.abs() > 1e-6, "the contact moves");
+        }
+        let moving = Motion {
+            angle_rate: 2.0,
+            base_velocity: [0.1, 0.0],
+            ..Motion::default()
+        };
+        assert_eq!(
+            r.rates(&clamp, &spec, &sol, &moving),
+            sol.rates(&clamp, &spec, &moving)
+        );
     }
 }
