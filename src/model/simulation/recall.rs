@@ -1,25 +1,27 @@
 //! Equilibria recalled instead of solved again.
 //!
 //! An equilibrium is a function of the base (position, angle, rest shape) and of the contact
-//! (surface, contact point, friction law): the run-time solve of the same problem from a nearby
-//! start returns the same solution, to its own remainder (1e-10 of the load). A whisker that
-//! whisks periodically against obstacles at rest meets the same problems every cycle — the
-//! drive repeats and the knots fall on the step grid — so its solves are remembered, and a
-//! problem met again is answered from memory. Only the solution is recalled; the knot's rates
-//! are computed again for the motion at hand.
+//! (surface, contact point, friction law), and what the run-time solve returns a function of its
+//! start and iteration limit as well. A whisker that whisks periodically against obstacles at
+//! rest meets the same problems every cycle — the drive repeats, the knots fall on the step grid
+//! and events are located to absolute times — so its solves are remembered, failures included,
+//! and a problem met again is answered from memory. With the base only turning and nothing else
+//! moving, the rates of a remembered solution are remembered per unit turning rate (they are
+//! linear in the motion); otherwise they are computed for the motion at hand.
 //!
-//! The same problem means: the same base position, rest shape and contact, a base angle within
-//! [`ANGLE_TOL_RAD`] and, for a stuck contact, the place where it stuck within the same bound
-//! (event instants, and with them these, differ by round-off from cycle to cycle); and the same
-//! start, to [`START_TOL`], with at least the iterations the solve asked for — so the recalled
-//! solution is the one Newton reaches from that start, on the same branch. Away from folds the
-//! solution moves by ~1e-11 of the load within these bounds, below the solver's own remainder.
-//! Near a fold, where the solution is ill-determined anyway, recalling changes the results no
-//! more than moving Newton's starts by 1e-9 does (BENCHMARKS.md, eighth session).
+//! The same problem means: the same base position and rest shape, the same contact point, side
+//! and orientation; base angle, surface, friction coefficient and, for a stuck contact, the
+//! place where it stuck within [`ANGLE_TOL_RAD`] ([`MU_TOL`] for μ; these differ by round-off
+//! from cycle to cycle); the same start, to [`START_TOL`]; and a solve allowed at least the
+//! iterations of a remembered success (at most those of a remembered failure) — so the answer
+//! is the one Newton gives from that start. Away from folds the solution moves by ~1e-11 of the
+//! load within these bounds, below the solver's own remainder. Near a fold, where the solution
+//! is ill-determined anyway, recalling changes the results no more than moving Newton's starts
+//! by 1e-9 does (BENCHMARKS.md, eighth session).
 //!
 //! Fixed size, allocated with the whisker (`simulation.recall_equilibria` entries): sets of
-//! [`WAYS`] entries indexed by the base angle; the entry of a set least recently stored or
-//! recalled is replaced first.
+//! [`WAYS`] entries, chosen by a hash of the base angle, the contact's kind, its surface's
+//! position and μ; the entry of a set least recently stored or recalled is replaced first.
 
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
@@ -36,6 +38,13 @@ pub const ANGLE_TOL_RAD: f64 = 1e-12;
 /// starts differ by 1e-12–1e-9; the solutions Newton reaches from starts this close differ by
 /// its remainder.
 pub const START_TOL: f64 = 1e-8;
+/// Friction coefficients closer than this belong to the same problem. Only the homotopy that
+/// slips a stuck contact through a fold asks for one other than the obstacle's own (from μ' =
+/// |T|/N there, which the fold makes ill-determined to ~1e-12, up to μ), and its last solve
+/// is at the obstacle's μ exactly: the steps between are starts.
+pub const MU_TOL: f64 = 1e-9;
+/// Width of the bins of friction coefficient that index the sets.
+const MU_BIN: f64 = 1e-6;
 /// Width of the bins of surface position that index the sets (reduced).
 const SURFACE_BIN: f64 = 1e-9;
 /// Width of the angle bins that index the sets [rad].
@@ -46,7 +55,7 @@ const _: () = assert!(2.0 * ANGLE_TOL_RAD < BIN_RAD);
 /// floor, κ ≈ 0.3 /m on a 3 cm whisker).
 const LOAD_FLOOR: f64 = 0.01;
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Entry {
     /// When last stored or recalled.
     stamp: u64,
@@ -56,7 +65,9 @@ struct Entry {
     /// Solved with the continuation's iterations (a full solve from the same start reaches
     /// the same solution; the converse need not hold).
     continued: bool,
-    sol: Solution,
+    /// What the solve returned: its failures come back too (a homotopy's step too long, a
+    /// bisection's probe past the end of a branch).
+    sol: Result<Solution, StaticsError>,
     /// Whether the equilibrium, touching obstacle `.0`, enters another obstacle or the same
     /// one elsewhere (obstacles at rest), once computed.
     touches: Option<(usize, bool)>,
@@ -105,7 +116,7 @@ fn same_contact(a: &ContactSpec, b: &ContactSpec) -> bool {
     };
     friction
         && a.at == b.at
-        && a.mu == b.mu
+        && (a.mu - b.mu).abs() <= MU_TOL
         && a.side == b.side
         && a.orient == b.orient
         && same_surface(&a.surface, &b.surface)
@@ -185,7 +196,9 @@ impl Recall {
         };
         let place = |x: f64| (x / SURFACE_BIN).floor() as i64 as u64;
         let mut h = bin ^ (kind << 56);
-        for part in [place(at[0]), place(at[1])] {
+        // And its friction coefficient (the fold homotopy's steps, at one angle on one surface).
+        let mu = (spec.mu / MU_BIN).floor() as i64 as u64;
+        for part in [place(at[0]), place(at[1]), mu] {
             h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         }
         let h = h.wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -198,7 +211,7 @@ impl Recall {
         spec: &ContactSpec,
         start: &Unknowns,
         continued: bool,
-    ) -> Option<Solution> {
+    ) -> Option<Result<Solution, StaticsError>> {
         if self.sets == 0 {
             return None;
         }
@@ -216,12 +229,18 @@ impl Recall {
                     same_base(&e.clamp, clamp)
                         && same_contact(&e.spec, spec)
                         && distance(&e.start, start) <= START_TOL
-                        && (e.continued || !continued)
+                        // A solve that converged within the continuation's iterations converges
+                        // in a full one; one that failed in a full solve fails in a
+                        // continuation.
+                        && match e.sol {
+                            Ok(_) => e.continued || !continued,
+                            Err(_) => !e.continued || continued,
+                        }
                 });
             if let Some(e) = found {
                 // Used again: the last to be replaced.
                 e.stamp = clock;
-                return Some(e.sol);
+                return Some(e.sol.clone());
             }
         }
         None
@@ -233,7 +252,7 @@ impl Recall {
         spec: &ContactSpec,
         start: &Unknowns,
         continued: bool,
-        sol: &Solution,
+        sol: &Result<Solution, StaticsError>,
     ) {
         if self.sets == 0 {
             return;
@@ -242,7 +261,7 @@ impl Recall {
         let s = self.set_of(clamp.angle, spec);
         let ways = &mut self.entries[s * WAYS..(s + 1) * WAYS];
         let oldest = (0..WAYS)
-            .min_by_key(|&i| ways[i].map_or(0, |e| e.stamp))
+            .min_by_key(|&i| ways[i].as_ref().map_or(0, |e| e.stamp))
             .unwrap_or(0);
         ways[oldest] = Some(Entry {
             stamp: self.clock,
@@ -250,7 +269,7 @@ impl Recall {
             spec: *spec,
             start: *start,
             continued,
-            sol: *sol,
+            sol: sol.clone(),
             touches: None,
             turning: None,
         });
@@ -266,7 +285,11 @@ impl Recall {
         self.entries[s * WAYS..(s + 1) * WAYS]
             .iter_mut()
             .flatten()
-            .find(|e| e.sol.x == *x && same_base(&e.clamp, clamp) && same_contact(&e.spec, spec))
+            .find(|e| {
+                e.sol.as_ref().is_ok_and(|sol| sol.x == *x)
+                    && same_base(&e.clamp, clamp)
+                    && same_contact(&e.spec, spec)
+            })
     }
 
     /// Whether the remembered equilibrium `x` of `spec` at `clamp`, touching `obstacle`, enters
@@ -340,9 +363,9 @@ impl Recall {
         start: Unknowns,
         continued: bool,
     ) -> Result<Solution, StaticsError> {
-        if let Some(sol) = self.lookup(clamp, spec, &start, continued) {
+        if let Some(r) = self.lookup(clamp, spec, &start, continued) {
             self.hits += 1;
-            return Ok(sol);
+            return r;
         }
         self.solves += 1;
         let r = if continued {
@@ -350,9 +373,7 @@ impl Recall {
         } else {
             statics::solve_runtime(clamp, spec, start)
         };
-        if let Ok(sol) = &r {
-            self.store(clamp, spec, &start, continued, sol);
-        }
+        self.store(clamp, spec, &start, continued, &r);
         r
     }
 }
@@ -600,6 +621,32 @@ mod tests {
         assert_eq!(
             r.rates(&clamp, &spec, &sol, &moving),
             sol.rates(&clamp, &spec, &moving)
+        );
+    }
+
+    /// A solve that fails fails again from the same start: remembered, for a continuation
+    /// (which stops earlier) after a full solve, not the other way round.
+    #[test]
+    fn failures_come_back_too() {
+        let (clamp, spec, start) = problem(0.0);
+        // A point the straight whisker cannot reach: no equilibrium.
+        let far = ContactSpec {
+            surface: Surface::Point { p: [3.0, 2.0] },
+            ..spec
+        };
+        let mut r = Recall::with_capacity(64);
+        let full = r.solve(&clamp, &far, start, false);
+        assert!(full.is_err());
+        assert_eq!(r.solve(&clamp, &far, start, true), full);
+        assert_eq!(r.counts(), (1, 1));
+        let mut r = Recall::with_capacity(64);
+        let cont = r.solve(&clamp, &far, start, true);
+        assert!(cont.is_err());
+        r.solve(&clamp, &far, start, false).unwrap_err();
+        assert_eq!(
+            r.counts(),
+            (0, 2),
+            "a full solve may get further than a continuation"
         );
     }
 }
