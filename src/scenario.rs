@@ -60,7 +60,7 @@ impl Origin {
     }
 }
 
-/// Most equilibria a whisker may remember (`simulation.recall_equilibria`; ~0.6 kB each).
+/// Most equilibria a whisker may remember (`simulation.recall_equilibria`; ~0.7 kB each).
 const MAX_RECALL: usize = 16_384;
 
 fn invalid(origin: &Origin, key: impl Into<String>, message: impl Into<String>) -> ConfigError {
