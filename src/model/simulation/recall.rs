@@ -30,8 +30,8 @@ use crate::model::statics::{
 
 /// Entries per set.
 pub const WAYS: usize = 4;
-/// Base angles (and anchors of stuck contacts) closer than this belong to the same problem
-/// [rad; reduced length for anchors]. Cycle to cycle they differ by 1e-16–1e-10.
+/// Base angles (surface coordinates, anchors of stuck contacts) closer than this belong to the
+/// same problem [rad; reduced length]. Cycle to cycle the base angles differ by 1e-16–1e-10.
 pub const ANGLE_TOL_RAD: f64 = 1e-12;
 /// Largest distance of a start from the start a remembered solution was solved from that
 /// recalls it (relative to the load in m₀ and F, absolute in σ_c). Cycle to cycle the track's
@@ -62,8 +62,8 @@ struct Entry {
     clamp: Clamp,
     spec: ContactSpec,
     start: Unknowns,
-    /// Solved with the continuation's iterations (a full solve from the same start reaches
-    /// the same solution; the converse need not hold).
+    /// Solved with the continuation's iterations: a success then holds for a full solve from
+    /// the same start too, a failure only for another continuation.
     continued: bool,
     /// What the solve returned: its failures come back too (a homotopy's step too long, a
     /// bisection's probe past the end of a branch).
