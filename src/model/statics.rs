@@ -786,6 +786,20 @@ pub struct Rates {
     pub normal: f64,
 }
 
+impl Rates {
+    /// The rates times `k` (those of the motion scaled by `k`: rates are linear in it).
+    pub fn scaled(&self, k: f64) -> Rates {
+        Rates {
+            m0: self.m0 * k,
+            force: self.force.map(|f| f * k),
+            sigma: self.sigma * k,
+            end: self.end.map(|v| v * k),
+            slip: self.slip * k,
+            normal: self.normal * k,
+        }
+    }
+}
+
 impl Solution {
     /// The rates of the solution when the base and the obstacle move as `motion`: the tangent
     /// `J·ẋ = −∂r/∂t` of the residuals, with the same Jacobian Newton used.

@@ -205,13 +205,14 @@ impl Recall {
         ((h >> 32) % self.sets as u64) as usize
     }
 
-    fn lookup(
-        &mut self,
+    /// The entry, among those that may hold the problem of `spec` at `clamp` (its angle's
+    /// sets, within the tolerance either side), for that problem that also satisfies `pred`.
+    fn find(
+        &self,
         clamp: &Clamp,
         spec: &ContactSpec,
-        start: &Unknowns,
-        continued: bool,
-    ) -> Option<Result<Solution, StaticsError>> {
+        pred: impl Fn(&Entry) -> bool,
+    ) -> Option<usize> {
         if self.sets == 0 {
             return None;
         }
@@ -219,31 +220,36 @@ impl Recall {
         let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, spec);
         let sets = [lo, hi];
         let sets = if lo == hi { &sets[..1] } else { &sets[..] };
+        sets.iter()
+            .flat_map(|&s| s * WAYS..(s + 1) * WAYS)
+            .find(|&i| {
+                self.entries[i].as_ref().is_some_and(|e| {
+                    same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
+                })
+            })
+    }
+
+    fn lookup(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: &Unknowns,
+        continued: bool,
+    ) -> Option<Result<Solution, StaticsError>> {
+        let i = self.find(clamp, spec, |e| {
+            distance(&e.start, start) <= START_TOL
+                // A solve that converged within the continuation's iterations converges in a
+                // full one; one that failed in a full solve fails in a continuation.
+                && match e.sol {
+                    Ok(_) => e.continued || !continued,
+                    Err(_) => !e.continued || continued,
+                }
+        })?;
         self.clock += 1;
-        let clock = self.clock;
-        for &s in sets {
-            let found = self.entries[s * WAYS..(s + 1) * WAYS]
-                .iter_mut()
-                .flatten()
-                .find(|e| {
-                    same_base(&e.clamp, clamp)
-                        && same_contact(&e.spec, spec)
-                        && distance(&e.start, start) <= START_TOL
-                        // A solve that converged within the continuation's iterations converges
-                        // in a full one; one that failed in a full solve fails in a
-                        // continuation.
-                        && match e.sol {
-                            Ok(_) => e.continued || !continued,
-                            Err(_) => !e.continued || continued,
-                        }
-                });
-            if let Some(e) = found {
-                // Used again: the last to be replaced.
-                e.stamp = clock;
-                return Some(e.sol.clone());
-            }
-        }
-        None
+        let e = self.entries[i].as_mut()?;
+        // Used again: the last to be replaced.
+        e.stamp = self.clock;
+        Some(e.sol.clone())
     }
 
     fn store(
@@ -278,18 +284,8 @@ impl Recall {
     /// The entry holding solution `x` of `spec` at `clamp` (as solved or recalled: `x` bit for
     /// bit).
     fn entry_of(&mut self, clamp: &Clamp, spec: &ContactSpec, x: &Unknowns) -> Option<&mut Entry> {
-        if self.sets == 0 {
-            return None;
-        }
-        let s = self.set_of(clamp.angle, spec);
-        self.entries[s * WAYS..(s + 1) * WAYS]
-            .iter_mut()
-            .flatten()
-            .find(|e| {
-                e.sol.as_ref().is_ok_and(|sol| sol.x == *x)
-                    && same_base(&e.clamp, clamp)
-                    && same_contact(&e.spec, spec)
-            })
+        let i = self.find(clamp, spec, |e| e.sol.as_ref().is_ok_and(|sol| sol.x == *x))?;
+        self.entries[i].as_mut()
     }
 
     /// Whether the remembered equilibrium `x` of `spec` at `clamp`, touching `obstacle`, enters
@@ -343,15 +339,7 @@ impl Recall {
             };
             sol.rates(clamp, spec, &turning)
         });
-        let w = motion.angle_rate;
-        Rates {
-            m0: unit.m0 * w,
-            force: [unit.force[0] * w, unit.force[1] * w],
-            sigma: unit.sigma * w,
-            end: unit.end.map(|v| v * w),
-            slip: unit.slip * w,
-            normal: unit.normal * w,
-        }
+        unit.scaled(motion.angle_rate)
     }
 
     /// The equilibrium of `spec` at `clamp` from `start`: recalled, or solved with the run-time
