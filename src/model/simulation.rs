@@ -1802,21 +1802,23 @@ impl WhiskerSim {
     // ---- contact track ------------------------------------------------------------------
 
     fn schedule_next_knot(&mut self, scene: &Scene) {
-        let Phase::Contact(mut st) = self.phase else {
+        self.f_valid = false;
+        self.interp_cache.set(None);
+        self.cubics = None;
+        // Read in place (copying the contact state out and back costs more than a recalled
+        // solve); what changes is written back after the search.
+        let Phase::Contact(st) = &self.phase else {
             return;
         };
         let dt = self.params.dt;
         // The next knot lies `interval` steps ahead on the step grid (deterministic placement).
         let ta = st.a.t;
         let grid = (ta / dt + 1e-9).floor();
-        self.f_valid = false;
-        self.interp_cache.set(None);
-        self.cubics = None;
         let tol = self.params.statics_tolerance;
         let max = self.params.statics_interval.max(1);
-        st.interval = st.interval.clamp(1, max);
+        let mut interval = st.interval.clamp(1, max);
         let (tb, solved, e, miss_record) = loop {
-            let tb = (grid + st.interval.max(1) as f64) * dt;
+            let tb = (grid + interval.max(1) as f64) * dt;
             // An event a hair before a grid point (a stroke reversal falls on the grid) would put
             // the next knot at the instant the new friction law starts, where its event function
             // is zero to rounding and may read as crossed: judge it a step on instead.
@@ -1872,8 +1874,8 @@ impl WhiskerSim {
                 Ok(kb) => kb,
                 // Past the end of the branch (a fold, the tip): close in on it with shorter
                 // intervals, so that the last knots before it are dense where its rates grow.
-                Err(_) if st.interval > 1 => {
-                    st.interval = (st.interval / 4).max(1);
+                Err(_) if interval > 1 => {
+                    interval = (interval / 4).max(1);
                     continue;
                 }
                 Err(_) => break (tb, r, 0.0, None),
@@ -1883,8 +1885,8 @@ impl WhiskerSim {
             let miss = track_distance(&kb.q, &predicted, m_scale);
             // A knot far off the predictor may sit on another branch of solutions (Newton
             // jumped): retry closer before accepting it.
-            if miss > 8e-3 && st.interval > 1 {
-                st.interval = (st.interval / 4).max(1);
+            if miss > 8e-3 && interval > 1 {
+                interval = (interval / 4).max(1);
                 continue;
             }
             // q⁗ of the path (relative to the moment scale; ε absolute), estimated from the
@@ -1915,35 +1917,37 @@ impl WhiskerSim {
             // interval: the modes, far slower than 1/h, respond to it at the order of h⁴ too.)
             let e = q4 * h.powi(4) / 384.0 / tol;
             // Rejected above the tolerance (the interval shrinks and b is solved again).
-            if e > 1.0 && st.interval > 1 {
-                st.interval = shrink(st.interval, e);
+            if e > 1.0 && interval > 1 {
+                interval = shrink(interval, e);
                 continue;
             }
             let miss_record = scale.map(|scale| PredictorMiss::of(&kb.q, &predicted, scale));
             break (tb, r, e, miss_record);
         };
+        let Phase::Contact(st) = &mut self.phase else {
+            return;
+        };
         st.last_miss = miss_record;
+        st.interval = interval;
         match solved {
             Ok(kb) => {
                 // Step-size control: the error estimate grows as h²…h⁴; aim at 0.5·tol, at
                 // most doubling per knot.
                 st.interval = if e < 0.5 / 16.0 {
-                    (st.interval * 2).min(max)
+                    (interval * 2).min(max)
                 } else if e > 1.0 {
-                    shrink(st.interval, e)
+                    shrink(interval, e)
                 } else {
                     let grow = (0.5 / e).powf(0.25);
-                    (((st.interval as f64) * grow).floor() as u32).clamp(1, max)
+                    (((interval as f64) * grow).floor() as u32).clamp(1, max)
                 };
                 st.b = kb;
                 st.pending = None;
-                self.phase = Phase::Contact(st);
                 self.check_events(scene);
             }
             Err(_) => {
                 // Halve toward the last good knot to find where the branch ends.
                 st.b = st.a;
-                self.phase = Phase::Contact(st);
                 self.locate_failure(scene, ta, tb);
             }
         }
@@ -1955,19 +1959,20 @@ impl WhiskerSim {
         self.f_valid = false;
         self.interp_cache.set(None);
         self.cubics = None;
-        let Phase::Contact(mut st) = self.phase else {
+        let Phase::Contact(st) = &mut self.phase else {
             return;
         };
         if let Some(e) = st.pending {
-            self.transition(scene, e, st.b);
+            let b = st.b;
+            self.transition(scene, e, b);
             return;
         }
         if st.b.t > st.a.t {
             st.prev = Some(PastKnot::of(&st.a));
         }
         st.a = st.b;
-        self.phase = Phase::Contact(st);
-        self.maybe_drift(scene, st.a.t);
+        let t = st.a.t;
+        self.maybe_drift(scene, t);
         self.schedule_next_knot(scene);
     }
 

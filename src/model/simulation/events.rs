@@ -76,16 +76,18 @@ impl WhiskerSim {
     pub(super) fn check_events(&mut self, scene: &Scene) {
         self.interp_cache.set(None);
         self.cubics = None;
-        let Phase::Contact(mut st) = self.phase else {
+        // Read in place (the contact state is large: copying it out and back costs more than
+        // the events' arithmetic), changed below once the borrow ends.
+        let Phase::Contact(st) = &self.phase else {
             return;
         };
-        let ga = self.event_values(scene, &st, &st.a);
-        let gb = self.event_values(scene, &st, &st.b);
+        let ga = self.event_values(scene, st, &st.a);
+        let gb = self.event_values(scene, st, &st.b);
         let mut first: Option<(f64, usize, Knot)> = None;
         let mut normal_event = None;
         for e in 0..NE {
             if ga[e] >= 0.0 && gb[e] < 0.0 {
-                if let Some((te, k)) = self.locate_event(scene, &st, e) {
+                if let Some((te, k)) = self.locate_event(scene, st, e) {
                     if e == EV_NORMAL {
                         normal_event = Some((te, e, k));
                     }
@@ -95,7 +97,6 @@ impl WhiskerSim {
                 }
             }
         }
-        let mut first: Option<(f64, usize, Knot)> = first;
         if let (Some(f), Some(n)) = (first.as_ref(), normal_event) {
             // When the force vanishes, the friction law and the geometry change with it: the
             // detachment wins over events located within a microsecond of it.
@@ -103,15 +104,17 @@ impl WhiskerSim {
                 first = Some(n);
             }
         }
-        if let Some((_, e, k)) = first {
+        let b = first.as_ref().map_or(&st.b, |f| &f.2);
+        let large = b.sol.end.max_deflection > LARGE_DEFLECTION_RAD;
+        let second = self.knot_touches_another(scene, st, b);
+        if large {
+            self.flags |= flag::LARGE_DEFLECTION;
+        }
+        self.second = second;
+        if let (Some((_, e, k)), Phase::Contact(st)) = (first, &mut self.phase) {
             st.b = k;
             st.pending = Some(e);
         }
-        if st.b.sol.end.max_deflection > LARGE_DEFLECTION_RAD {
-            self.flags |= flag::LARGE_DEFLECTION;
-        }
-        self.second = self.knot_touches_another(scene, &st, &st.b);
-        self.phase = Phase::Contact(st);
     }
 
     /// [`Self::touches_another`], remembered with knot `k`'s equilibrium while the obstacles

@@ -84,6 +84,9 @@ pub struct Recall {
     clock: u64,
     hits: u64,
     solves: u64,
+    /// The entry last recalled or stored: the rates and the second-contact check of a knot
+    /// ask for the entry of the solution just returned, and look here first.
+    last: Option<usize>,
 }
 
 /// How far apart two sets of unknowns are: relative to the load in m₀ and F (above
@@ -165,12 +168,14 @@ impl Recall {
             clock: 0,
             hits: 0,
             solves: 0,
+            last: None,
         }
     }
 
     /// Forgets everything (keeps the room).
     pub fn clear(&mut self) {
         self.entries.fill(None);
+        self.last = None;
     }
 
     /// Problems answered from memory, and problems solved, so far.
@@ -246,6 +251,7 @@ impl Recall {
                 }
         })?;
         self.clock += 1;
+        self.last = Some(i);
         let e = self.entries[i].as_mut()?;
         // Used again: the last to be replaced.
         e.stamp = self.clock;
@@ -269,6 +275,7 @@ impl Recall {
         let oldest = (0..WAYS)
             .min_by_key(|&i| ways[i].as_ref().map_or(0, |e| e.stamp))
             .unwrap_or(0);
+        self.last = Some(s * WAYS + oldest);
         ways[oldest] = Some(Entry {
             stamp: self.clock,
             clamp: *clamp,
@@ -284,7 +291,16 @@ impl Recall {
     /// The entry holding solution `x` of `spec` at `clamp` (as solved or recalled: `x` bit for
     /// bit).
     fn entry_of(&mut self, clamp: &Clamp, spec: &ContactSpec, x: &Unknowns) -> Option<&mut Entry> {
-        let i = self.find(clamp, spec, |e| e.sol.as_ref().is_ok_and(|sol| sol.x == *x))?;
+        let holds = |e: &Entry| {
+            e.sol.as_ref().is_ok_and(|sol| sol.x == *x)
+                && same_base(&e.clamp, clamp)
+                && same_contact(&e.spec, spec)
+        };
+        // Usually the entry just recalled or stored (the same test as the search's).
+        let i = match self.last {
+            Some(i) if self.entries[i].as_ref().is_some_and(holds) => i,
+            _ => self.find(clamp, spec, |e| e.sol.as_ref().is_ok_and(|sol| sol.x == *x))?,
+        };
         self.entries[i].as_mut()
     }
 
