@@ -154,7 +154,8 @@ pub struct DriftLadder {
     n: usize,
     bases: Vec<ModeBasis>,
     proj: Vec<ShapeProjections>,
-    /// `up[k]`: node k → k + 1, n × n row-major (`new i`, `old j`); `down[k]`: k + 1 → k.
+    /// `up[k]`: node k → k + 1, n × n by columns (element (new i, old j) at `j·n + i`, so
+    /// that a climb runs over contiguous new modes); `down[k]`: k + 1 → k.
     up: Vec<f64>,
     down: Vec<f64>,
 }
@@ -177,10 +178,18 @@ impl DriftLadder {
             .collect();
         let mut up = vec![0.0; nodes.saturating_sub(1) * n * n];
         let mut down = vec![0.0; nodes.saturating_sub(1) * n * n];
+        let mut rows = vec![0.0; n * n];
         for k in 0..nodes.saturating_sub(1) {
             let (a, b) = (BasisRef::table(&bases[k]), BasisRef::table(&bases[k + 1]));
-            overlap_matrix(a, b, &mut up[k * n * n..(k + 1) * n * n]);
-            overlap_matrix(b, a, &mut down[k * n * n..(k + 1) * n * n]);
+            for (from, to, out) in [(a, b, &mut up), (b, a, &mut down)] {
+                overlap_matrix(from, to, &mut rows);
+                let cols = &mut out[k * n * n..(k + 1) * n * n];
+                for i in 0..n {
+                    for j in 0..n {
+                        cols[j * n + i] = rows[i * n + j];
+                    }
+                }
+            }
         }
         Ok(Self {
             table: table.clone(),
@@ -233,6 +242,7 @@ impl DriftLadder {
     pub fn climb(&self, from: usize, to: usize, state: &mut ModalState, scratch: &mut ModalState) {
         let n = self.n;
         debug_assert_eq!(state.len(), n);
+        scratch.resize(n);
         let mut k = from;
         while k != to {
             let (m, next) = if to > k {
@@ -240,21 +250,43 @@ impl DriftLadder {
             } else {
                 (&self.down[(k - 1) * n * n..k * n * n], k - 1)
             };
-            scratch.resize(n);
-            for i in 0..n {
-                let row = &m[i * n..(i + 1) * n];
-                let (mut q, mut qd) = (0.0, 0.0);
-                for j in 0..n {
-                    q += row[j] * state.q[j];
-                    qd += row[j] * state.qd[j];
+            // Each new mode sums over the old ones in order (the same bits however the sum is
+            // laid out); eight modes, the default, with sizes known to the compiler.
+            if let (Ok(m), Ok(q), Ok(qd), Ok(oq), Ok(oqd)) = (
+                <&[f64; 64]>::try_from(m),
+                <&[f64; 8]>::try_from(&state.q[..]),
+                <&[f64; 8]>::try_from(&state.qd[..]),
+                <&mut [f64; 8]>::try_from(&mut scratch.q[..]),
+                <&mut [f64; 8]>::try_from(&mut scratch.qd[..]),
+            ) {
+                mat_vec_8(m, q, oq);
+                mat_vec_8(m, qd, oqd);
+            } else {
+                for (v, out) in [(&state.q, &mut scratch.q), (&state.qd, &mut scratch.qd)] {
+                    out.fill(0.0);
+                    for (j, col) in m.chunks_exact(n).enumerate() {
+                        for (o, c) in out.iter_mut().zip(col) {
+                            *o += c * v[j];
+                        }
+                    }
                 }
-                scratch.q[i] = q;
-                scratch.qd[i] = qd;
             }
             std::mem::swap(state, scratch);
             k = next;
         }
     }
+}
+
+/// `out = m·v` for a column-major 8 × 8 `m`, each element summed over j in order.
+#[inline]
+fn mat_vec_8(m: &[f64; 64], v: &[f64; 8], out: &mut [f64; 8]) {
+    let mut acc = [0.0; 8];
+    for (j, col) in m.chunks_exact(8).enumerate() {
+        for i in 0..8 {
+            acc[i] += col[i] * v[j];
+        }
+    }
+    *out = acc;
 }
 
 #[cfg(test)]

@@ -55,10 +55,56 @@ const _: () = assert!(2.0 * ANGLE_TOL_RAD < BIN_RAD);
 /// floor, κ ≈ 0.3 /m on a 3 cm whisker).
 const LOAD_FLOOR: f64 = 0.01;
 
+/// What a search reads of an entry first (the entries themselves are ~700 bytes each, and the
+/// tables of a large array do not fit in the caches): a set's tags share one or two cache
+/// lines, and only an entry whose tag matches is read.
+#[derive(Debug, Clone, Copy)]
+struct Tag {
+    /// The entry's base angle (NaN: no entry).
+    angle: f64,
+    /// [`exact_key`] of the entry's problem.
+    key: u64,
+    /// When last stored or recalled (0: never).
+    stamp: u64,
+}
+
+const EMPTY: Tag = Tag {
+    angle: f64::NAN,
+    key: 0,
+    stamp: 0,
+};
+
+/// A hash of what two problems must share exactly to be the same ([`same_base`] and
+/// [`same_contact`] but for their tolerances): equal problems have equal keys (a signed zero
+/// counts as zero, as `==` has it).
+fn exact_key(clamp: &Clamp, spec: &ContactSpec) -> u64 {
+    let bits = |x: f64| (x + 0.0).to_bits();
+    let friction = match spec.friction {
+        Friction::Slide { dir } => bits(dir),
+        Friction::Stick { .. } => 1,
+    };
+    let surface = match spec.surface {
+        Surface::Point { .. } => 1,
+        Surface::Line { .. } => 2,
+        Surface::Circle { .. } => 3,
+    } + 4 * u64::from(spec.at == WhiskerPoint::Tip);
+    let mut h = surface;
+    for part in [
+        bits(clamp.base[0]),
+        bits(clamp.base[1]),
+        bits(clamp.curvature),
+        bits(clamp.sigma_tip),
+        bits(spec.side),
+        bits(spec.orient),
+        friction,
+    ] {
+        h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+    h ^ (h >> 29)
+}
+
 #[derive(Debug, Clone)]
 struct Entry {
-    /// When last stored or recalled.
-    stamp: u64,
     clamp: Clamp,
     spec: ContactSpec,
     start: Unknowns,
@@ -80,6 +126,7 @@ struct Entry {
 #[derive(Debug, Clone, Default)]
 pub struct Recall {
     entries: Vec<Option<Entry>>,
+    tags: Vec<Tag>,
     sets: usize,
     clock: u64,
     hits: u64,
@@ -164,6 +211,7 @@ impl Recall {
         let sets = capacity.div_ceil(WAYS);
         Self {
             entries: vec![None; sets * WAYS],
+            tags: vec![EMPTY; sets * WAYS],
             sets,
             clock: 0,
             hits: 0,
@@ -175,6 +223,7 @@ impl Recall {
     /// Forgets everything (keeps the room).
     pub fn clear(&mut self) {
         self.entries.fill(None);
+        self.tags.fill(EMPTY);
         self.last = None;
     }
 
@@ -225,12 +274,17 @@ impl Recall {
         let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, spec);
         let sets = [lo, hi];
         let sets = if lo == hi { &sets[..1] } else { &sets[..] };
+        let key = exact_key(clamp, spec);
         sets.iter()
             .flat_map(|&s| s * WAYS..(s + 1) * WAYS)
             .find(|&i| {
-                self.entries[i].as_ref().is_some_and(|e| {
-                    same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
-                })
+                let t = &self.tags[i];
+                // The tag rules out (nearly) every other problem without reading its entry.
+                t.key == key
+                    && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD
+                    && self.entries[i].as_ref().is_some_and(|e| {
+                        same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
+                    })
             })
     }
 
@@ -252,10 +306,9 @@ impl Recall {
         })?;
         self.clock += 1;
         self.last = Some(i);
-        let e = self.entries[i].as_mut()?;
         // Used again: the last to be replaced.
-        e.stamp = self.clock;
-        Some(e.sol.clone())
+        self.tags[i].stamp = self.clock;
+        self.entries[i].as_ref().map(|e| e.sol.clone())
     }
 
     fn store(
@@ -271,13 +324,18 @@ impl Recall {
         }
         self.clock += 1;
         let s = self.set_of(clamp.angle, spec);
-        let ways = &mut self.entries[s * WAYS..(s + 1) * WAYS];
-        let oldest = (0..WAYS)
-            .min_by_key(|&i| ways[i].as_ref().map_or(0, |e| e.stamp))
-            .unwrap_or(0);
-        self.last = Some(s * WAYS + oldest);
-        ways[oldest] = Some(Entry {
+        let ways = s * WAYS..(s + 1) * WAYS;
+        let oldest = ways
+            .clone()
+            .min_by_key(|&i| self.tags[i].stamp)
+            .unwrap_or(ways.start);
+        self.last = Some(oldest);
+        self.tags[oldest] = Tag {
+            angle: clamp.angle,
+            key: exact_key(clamp, spec),
             stamp: self.clock,
+        };
+        self.entries[oldest] = Some(Entry {
             clamp: *clamp,
             spec: *spec,
             start: *start,
