@@ -137,7 +137,7 @@ impl Default for SimulationConfig {
             drift_tolerance: 0.002,
             statics_tolerance: 1e-6,
             threads: 0,
-            recall_equilibria: 1024,
+            recall_equilibria: 2048,
         }
     }
 }

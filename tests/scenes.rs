@@ -395,7 +395,7 @@ fn recalled_equilibria_change_only_round_off() {
         (frames, counts)
     };
     let (solved, (none, _)) = run(0);
-    let (recalled, (hits, solves)) = run(1024);
+    let (recalled, (hits, solves)) = run(2048);
     assert_eq!(none, 0, "nothing is recalled without room");
     assert!(
         hits > solves,

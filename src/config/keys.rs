@@ -40,7 +40,7 @@ pub const KEYS: &[KeyDoc] = &[
     k("simulation.statics_tolerance", "—", "1e-6", "estimated largest error of the quasi-static interpolation between solves, relative to the base moment (absolute in ε), (0, 0.1]"),
     k("simulation.drift_tolerance", "L", "0.002", "drift of the contact position ε after which the modes are re-projected, (0, 0.5)"),
     k("simulation.threads", "—", "0", "threads stepping the whiskers; 0 = one per core (results do not depend on it), 0..=256"),
-    k("simulation.recall_equilibria", "—", "1024", "quasi-static equilibria remembered per whisker and recalled when the same problem (base angle, contact) comes back, as it does every cycle of periodic whisking against obstacles at rest; ~0.7 kB each; 0 = solve every time, 0..=16384"),
+    k("simulation.recall_equilibria", "—", "2048", "quasi-static equilibria remembered per whisker and recalled when the same problem (base angle, contact) comes back, as it does every cycle of periodic whisking against obstacles at rest; ~0.7 kB each, written as first used; 0 = solve every time, 0..=16384"),
     k("array.preset", "—", "none", "whisker-array preset: rat-right | rat-left | rat-both (Belli et al. 2018 average rat, 27 whiskers a side, named R_A1 … L_E6)"),
     k("array.tip_ratio", "—", "0.05", "tip radius / base radius of every preset whisker, (0, 0.5)"),
     k("array.youngs_modulus_gpa", "GPa", "3.0", "Young's modulus of every preset whisker"),

@@ -149,7 +149,7 @@ impl Default for SimParams {
             statics_interval: 200,
             drift_tolerance: 0.002,
             statics_tolerance: 1e-6,
-            recall_equilibria: 1024,
+            recall_equilibria: 2048,
         }
     }
 }

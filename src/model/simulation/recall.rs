@@ -19,9 +19,11 @@
 //! is ill-determined anyway, recalling changes the results no more than moving Newton's starts
 //! by 1e-9 does (BENCHMARKS.md, eighth session).
 //!
-//! Fixed size, allocated with the whisker (`simulation.recall_equilibria` entries): sets of
-//! [`WAYS`] entries, chosen by a hash of the base angle, the contact's kind, its surface's
-//! position and μ; the entry of a set least recently stored or recalled is replaced first.
+//! Fixed size, reserved with the whisker (`simulation.recall_equilibria` entries, written as
+//! they are first used: a whisker that touches little uses little memory): sets of [`WAYS`]
+//! entries, chosen by a hash of the base angle, the contact's kind, its surface's position and
+//! μ; the entry of a set least recently stored or recalled is replaced first. A search reads
+//! the set's compact tags and only the entry whose tag matches.
 
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
@@ -29,7 +31,7 @@ use crate::model::statics::{
 };
 
 /// Entries per set.
-pub const WAYS: usize = 4;
+pub const WAYS: usize = 8;
 /// Base angles (surface coordinates, anchors of stuck contacts) closer than this belong to the
 /// same problem [rad; reduced length]. Cycle to cycle the base angles differ by 1e-16–1e-10.
 pub const ANGLE_TOL_RAD: f64 = 1e-12;
@@ -64,14 +66,17 @@ struct Tag {
     angle: f64,
     /// [`exact_key`] of the entry's problem.
     key: u64,
-    /// When last stored or recalled (0: never).
+    /// When last stored or recalled (0: no entry yet).
     stamp: u64,
+    /// Where the entry lies in [`Recall::entries`] (once it has one).
+    slot: u32,
 }
 
 const EMPTY: Tag = Tag {
     angle: f64::NAN,
     key: 0,
     stamp: 0,
+    slot: 0,
 };
 
 /// A hash of what two problems must share exactly to be the same ([`same_base`] and
@@ -123,9 +128,12 @@ struct Entry {
 }
 
 /// Remembered solves of one whisker.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct Recall {
-    entries: Vec<Option<Entry>>,
+    /// The entries in the order they were first stored: reserved at start and filled as the
+    /// whisker meets problems (memory not yet written costs none, and a whisker that never
+    /// touches anything has an empty table); pushes stay within the reservation.
+    entries: Vec<Entry>,
     tags: Vec<Tag>,
     sets: usize,
     clock: u64,
@@ -205,12 +213,30 @@ fn same_base(a: &Clamp, b: &Clamp) -> bool {
         && a.sigma_tip == b.sigma_tip
 }
 
+impl Clone for Recall {
+    /// A copy with the same reservation (a derived clone would reserve only what is filled,
+    /// and the copy's stores would then allocate).
+    fn clone(&self) -> Self {
+        let mut entries = Vec::with_capacity(self.tags.len());
+        entries.extend_from_slice(&self.entries);
+        Self {
+            entries,
+            tags: self.tags.clone(),
+            sets: self.sets,
+            clock: self.clock,
+            hits: self.hits,
+            solves: self.solves,
+            last: self.last,
+        }
+    }
+}
+
 impl Recall {
     /// Room for `capacity` equilibria (rounded up to whole sets; 0: nothing is remembered).
     pub fn with_capacity(capacity: usize) -> Self {
         let sets = capacity.div_ceil(WAYS);
         Self {
-            entries: vec![None; sets * WAYS],
+            entries: Vec::with_capacity(sets * WAYS),
             tags: vec![EMPTY; sets * WAYS],
             sets,
             clock: 0,
@@ -222,7 +248,7 @@ impl Recall {
 
     /// Forgets everything (keeps the room).
     pub fn clear(&mut self) {
-        self.entries.fill(None);
+        self.entries.clear();
         self.tags.fill(EMPTY);
         self.last = None;
     }
@@ -255,8 +281,15 @@ impl Recall {
         for part in [place(at[0]), place(at[1]), mu] {
             h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         }
-        let h = h.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        ((h >> 32) % self.sets as u64) as usize
+        // The bits of a product depend only on the factors' bits below them: the set was read
+        // from the middle bits, blind to the contact's kind (in the high bits), so the laws met
+        // at one angle shared one set. The high bits are folded down first (splitmix64's
+        // finalizer).
+        let mut z = h;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z % self.sets as u64) as usize
     }
 
     /// The entry, among those that may hold the problem of `spec` at `clamp` (its angle's
@@ -280,11 +313,10 @@ impl Recall {
             .find(|&i| {
                 let t = &self.tags[i];
                 // The tag rules out (nearly) every other problem without reading its entry.
-                t.key == key
-                    && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD
-                    && self.entries[i].as_ref().is_some_and(|e| {
-                        same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
-                    })
+                t.stamp != 0 && t.key == key && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD && {
+                    let e = &self.entries[t.slot as usize];
+                    same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
+                }
             })
     }
 
@@ -308,7 +340,7 @@ impl Recall {
         self.last = Some(i);
         // Used again: the last to be replaced.
         self.tags[i].stamp = self.clock;
-        self.entries[i].as_ref().map(|e| e.sol.clone())
+        Some(self.entries[self.tags[i].slot as usize].sol.clone())
     }
 
     fn store(
@@ -330,12 +362,7 @@ impl Recall {
             .min_by_key(|&i| self.tags[i].stamp)
             .unwrap_or(ways.start);
         self.last = Some(oldest);
-        self.tags[oldest] = Tag {
-            angle: clamp.angle,
-            key: exact_key(clamp, spec),
-            stamp: self.clock,
-        };
-        self.entries[oldest] = Some(Entry {
+        let entry = Entry {
             clamp: *clamp,
             spec: *spec,
             start: *start,
@@ -343,7 +370,22 @@ impl Recall {
             sol: sol.clone(),
             touches: None,
             turning: None,
-        });
+        };
+        let slot = if self.tags[oldest].stamp == 0 {
+            // A way's first entry: within the reservation (one slot per way).
+            self.entries.push(entry);
+            self.entries.len() - 1
+        } else {
+            let slot = self.tags[oldest].slot as usize;
+            self.entries[slot] = entry;
+            slot
+        };
+        self.tags[oldest] = Tag {
+            angle: clamp.angle,
+            key: exact_key(clamp, spec),
+            stamp: self.clock,
+            slot: slot as u32,
+        };
     }
 
     /// The entry holding solution `x` of `spec` at `clamp` (as solved or recalled: `x` bit for
@@ -356,10 +398,10 @@ impl Recall {
         };
         // Usually the entry just recalled or stored (the same test as the search's).
         let i = match self.last {
-            Some(i) if self.entries[i].as_ref().is_some_and(holds) => i,
+            Some(i) if holds(&self.entries[self.tags[i].slot as usize]) => i,
             _ => self.find(clamp, spec, |e| e.sol.as_ref().is_ok_and(|sol| sol.x == *x))?,
         };
-        self.entries[i].as_mut()
+        Some(&mut self.entries[self.tags[i].slot as usize])
     }
 
     /// Whether the remembered equilibrium `x` of `spec` at `clamp`, touching `obstacle`, enters
@@ -570,6 +612,66 @@ mod tests {
         r.clear();
         r.solve(&clamp, &spec, start, false).unwrap();
         assert_eq!(r.counts(), (0, 2));
+    }
+
+    #[test]
+    fn the_problems_of_a_whisk_spread_over_the_sets() {
+        // Base angles of knots every 150 µs along an 8 Hz whisk, each met with four contact
+        // laws (sliding either way, stuck, at the tip: a knot, its events, its transitions):
+        // neighbouring problems and problems at one angle, which a hash that drops some of its
+        // parts crowds into few sets. Half the table's room; the second pass recalls them.
+        let mut r = Recall::with_capacity(2048);
+        let angles: Vec<f64> = (0..256)
+            .map(|k| -0.44 + 0.785 * (std::f64::consts::TAU * 8.0 * 150e-6 * k as f64).sin())
+            .collect();
+        let laws = |spec: ContactSpec| {
+            [
+                spec,
+                ContactSpec {
+                    friction: Friction::Slide { dir: -1.0 },
+                    ..spec
+                },
+                ContactSpec {
+                    friction: Friction::Stick {
+                        anchor: 0.1,
+                        sigma: 0.7,
+                    },
+                    ..spec
+                },
+                ContactSpec {
+                    at: WhiskerPoint::Tip,
+                    ..spec
+                },
+            ]
+        };
+        for _ in 0..2 {
+            for &a in &angles {
+                let (clamp, spec, start) = problem(a);
+                for spec in laws(spec) {
+                    let _ = r.solve(&clamp, &spec, start, false);
+                }
+            }
+        }
+        let (hits, solves) = r.counts();
+        assert_eq!(hits + solves, 2048);
+        assert!(hits >= 1000, "{hits} of 1024 recalled the second time");
+    }
+
+    #[test]
+    fn a_signed_zero_is_the_same_problem_and_a_copy_keeps_its_room() {
+        let (clamp, spec, start) = problem(0.0);
+        let mut r = Recall::with_capacity(64);
+        let first = r.solve(&clamp, &spec, start, false).unwrap();
+        let negative = Clamp {
+            base: [-0.0, -0.0],
+            ..clamp
+        };
+        assert_eq!(r.solve(&negative, &spec, start, false).unwrap(), first);
+        assert_eq!(r.counts(), (1, 1));
+        // A copy stores within its reservation (no allocation in the loop).
+        let copy = r.clone();
+        assert!(copy.entries.capacity() >= copy.tags.len());
+        assert_eq!(copy.tags.len(), 64);
     }
 
     #[test]
