@@ -202,6 +202,37 @@ impl Propagator {
         self.count_step(state);
     }
 
+    /// [`Self::step`] with the forcing at the step's end of a base at rest in contact computed
+    /// here: `f1_i = −(θ̈·r_i + d̈·φd_i + ä·φa_i)` (`shapes` = the projections of the base
+    /// rotation and of the contact's unit displacement and slope; `accel` = θ̈ [rad/s²] and the
+    /// contact's displacement and slope accelerations, reduced), written to `f1` for the next
+    /// step. The same numbers as computing `f1` first.
+    #[inline]
+    pub fn step_contact(
+        &mut self,
+        state: &mut ModalState,
+        f0: &[f64],
+        f1: &mut [f64],
+        shapes: [&[f64]; 3],
+        accel: [f64; 3],
+    ) {
+        let n = self.n;
+        let (q, qd) = (&mut state.q[..n], &mut state.qd[..n]);
+        let (f0, f1) = (&f0[..n], &mut f1[..n]);
+        let shapes = [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self.avx {
+                // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                unsafe { step_contact_avx(&self.rows, q, qd, f0, f1, shapes, accel) };
+                self.count_step(state);
+                return;
+            }
+        }
+        step_contact_rows(&self.rows, q, qd, f0, f1, shapes, accel);
+        self.count_step(state);
+    }
+
     /// Flushes tiny amplitudes every [`propagator::FLUSH_EVERY`] steps.
     #[inline]
     fn count_step(&mut self, state: &mut ModalState) {
@@ -301,6 +332,55 @@ unsafe fn step_turning_avx(
     theta_dd: f64,
 ) {
     step_turning_rows(rows, q, qd, f0, f1, ro, theta_dd)
+}
+
+/// The forcing of a base at rest in contact into `f1`, then [`step_rows`].
+#[inline(always)]
+fn step_contact_rows(
+    rows: &[f64],
+    q: &mut [f64],
+    qd: &mut [f64],
+    f0: &[f64],
+    f1: &mut [f64],
+    shapes: [&[f64]; 3],
+    accel: [f64; 3],
+) {
+    let [ro, di, sl] = shapes;
+    let [theta_dd, ddd, add] = accel;
+    if let (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) = (
+        <&[f64; 64]>::try_from(rows),
+        <&mut [f64; 8]>::try_from(&mut *q),
+        <&mut [f64; 8]>::try_from(&mut *qd),
+        <&[f64; 8]>::try_from(f0),
+        <&mut [f64; 8]>::try_from(&mut *f1),
+        <&[f64; 8]>::try_from(ro),
+        <&[f64; 8]>::try_from(di),
+        <&[f64; 8]>::try_from(sl),
+    ) {
+        for i in 0..8 {
+            f1[i] = -(theta_dd * ro[i] + ddd * di[i] + add * sl[i]);
+        }
+        return step_rows_fixed(rows, q, qd, f0, f1);
+    }
+    for (i, o) in f1.iter_mut().enumerate() {
+        *o = -(theta_dd * ro[i] + ddd * di[i] + add * sl[i]);
+    }
+    step_rows(rows, q, qd, f0, f1);
+}
+
+/// [`step_contact_rows`] compiled for AVX (as [`step_rows_avx`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn step_contact_avx(
+    rows: &[f64],
+    q: &mut [f64],
+    qd: &mut [f64],
+    f0: &[f64],
+    f1: &mut [f64],
+    shapes: [&[f64]; 3],
+    accel: [f64; 3],
+) {
+    step_contact_rows(rows, q, qd, f0, f1, shapes, accel)
 }
 
 /// [`step_rows`] for exactly `N` modes (`R` = 8N).
@@ -405,6 +485,28 @@ mod tests {
             let mut f1_out = vec![0.0; n];
             p.step_turning(&mut state, &f0, &mut f1_out, &ro, theta_dd);
             assert_eq!((&state.q, &state.qd, &f1_out), (&qe, &ve, &f_turn));
+            // The fused contact step: likewise.
+            let di: Vec<f64> = (0..n).map(|i| 0.05 * (i as f64 * 0.9).sin()).collect();
+            let sl: Vec<f64> = (0..n).map(|i| -0.02 * (i as f64 + 0.4)).collect();
+            let (ddd, add) = (3.7e3, -1.1e2);
+            let f_contact: Vec<f64> = (0..n)
+                .map(|i| -(theta_dd * ro[i] + ddd * di[i] + add * sl[i]))
+                .collect();
+            let (mut qe, mut ve) = (q0.clone(), v0.clone());
+            step_rows(&p.rows, &mut qe, &mut ve, &f0, &f_contact);
+            let mut state = ModalState {
+                q: q0.clone(),
+                qd: v0.clone(),
+            };
+            p.step_contact(
+                &mut state,
+                &f0,
+                &mut f1_out,
+                [&ro, &di, &sl],
+                [theta_dd, ddd, add],
+            );
+            assert_eq!((&state.q, &state.qd, &f1_out), (&qe, &ve, &f_contact));
+            assert_ne!(f_contact, f_turn);
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx") {
                 let (mut qa, mut va) = (q0.clone(), v0.clone());

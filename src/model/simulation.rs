@@ -1201,8 +1201,22 @@ impl WhiskerSim {
                 theta_dd,
             );
         } else {
-            self.forcing(scene, t1, false);
-            self.propagator.step(&mut self.state, &self.f0, &self.f1);
+            let (a_perp, accel) = self.forcing_accels(scene, t1);
+            if a_perp == 0.0 && (accel[1] != 0.0 || accel[2] != 0.0) {
+                // A base at rest in contact: the forcing fused into the step (what `forcing`
+                // computes then).
+                let p = &self.proj;
+                self.propagator.step_contact(
+                    &mut self.state,
+                    &self.f0,
+                    &mut self.f1,
+                    [&p.rotation, &p.disp, &p.slope],
+                    accel,
+                );
+            } else {
+                self.forcing(scene, t1, false);
+                self.propagator.step(&mut self.state, &self.f0, &self.f1);
+            }
         }
         true
     }
@@ -1261,8 +1275,11 @@ impl WhiskerSim {
         }
     }
 
-    /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
-    fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
+    /// The accelerations that force the modes at t: of the base perpendicular to the whisker
+    /// (reduced, per s²), the base's turning θ̈ [rad/s²], and in contact the contact's
+    /// quasi-static displacement and slope (reduced, per s²).
+    #[inline]
+    fn forcing_accels(&mut self, scene: &Scene, t: f64) -> (f64, [f64; 3]) {
         let (a_perp, theta_dd) = if scene.base.linear == [0.0, 0.0]
             && scene.base.angular == 0.0
             && t == self.drive_end.0
@@ -1291,6 +1308,12 @@ impl WhiskerSim {
             ddd = (dd_m0 - ar * m1_a) / m1_d;
             add = ar;
         }
+        (a_perp, [theta_dd, ddd, add])
+    }
+
+    /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
+    fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
+        let (a_perp, [theta_dd, ddd, add]) = self.forcing_accels(scene, t);
         let n = self.basis.len();
         let p = &self.proj;
         let out = if start { &mut self.f0 } else { &mut self.f1 };
