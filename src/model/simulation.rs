@@ -72,7 +72,7 @@ impl Scene {
     }
 }
 
-/// One physics step `[t0, t1]` [s] of a scene, with what all whiskers share at its end (the drive
+/// One physics step `[t0, t1]` [s] of a scene, with what all whiskers share at its ends (the drive
 /// state), computed once per tick rather than once per whisker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tick {
@@ -80,6 +80,8 @@ pub struct Tick {
     pub t0: f64,
     /// End of the step [s].
     pub t1: f64,
+    /// The drive at t0 and at t1 (evaluated once for the whole array).
+    drive_start: DriveState,
     drive_end: DriveState,
     /// No drive kink inside the step (the common case: every whisker can take it whole).
     smooth: bool,
@@ -93,6 +95,7 @@ impl Tick {
         Self {
             t0,
             t1,
+            drive_start: scene.drive.state(t0),
             drive_end: scene.drive.state(t1),
             smooth,
         }
@@ -572,6 +575,9 @@ pub struct WhiskerSim {
     base_cache: std::cell::Cell<Option<(f64, BaseState)>>,
     /// The drive state at the current step's end, from the [`Tick`].
     drive_end: (f64, DriveState),
+    /// The drive at the current step's start (a step after a knot or an event forces the
+    /// modes from there).
+    drive_start: (f64, DriveState),
     /// Base point of a base at rest, with the pose it was computed for.
     static_base: std::cell::Cell<Option<StaticBase>>,
     /// The last interpolation of the track, keyed by (t, t_a, t_b).
@@ -646,6 +652,7 @@ impl WhiskerSim {
             f_valid: false,
             base_cache: std::cell::Cell::new(None),
             drive_end: (f64::NAN, DriveState::default()),
+            drive_start: (f64::NAN, DriveState::default()),
             static_base: std::cell::Cell::new(None),
             interp_cache: std::cell::Cell::new(None),
             cubics: None,
@@ -755,6 +762,8 @@ impl WhiskerSim {
         };
         let d = if t == self.drive_end.0 {
             self.drive_end.1
+        } else if t == self.drive_start.0 {
+            self.drive_start.1
         } else {
             scene.drive.state(t)
         };
@@ -1117,6 +1126,7 @@ impl WhiskerSim {
         // The scene is fixed within a step, not across steps (commands may change it).
         self.base_cache.set(None);
         self.drive_end = (t1, tick.drive_end);
+        self.drive_start = (t0, tick.drive_start);
         if !self.started {
             self.start(scene, t0);
         }
@@ -1359,6 +1369,7 @@ impl WhiskerSim {
     ) {
         self.base_cache.set(None);
         self.drive_end = (f64::NAN, DriveState::default());
+        self.drive_start = (f64::NAN, DriveState::default());
         self.f_valid = false;
         if let Phase::Free {
             last_clear, ignore, ..
