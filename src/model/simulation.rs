@@ -1972,7 +1972,7 @@ impl WhiskerSim {
                 } else if e > 1.0 {
                     shrink(interval, e)
                 } else {
-                    let grow = (0.5 / e).powf(0.25);
+                    let grow = (0.5 / e).sqrt().sqrt();
                     (((interval as f64) * grow).floor() as u32).clamp(1, max)
                 };
                 st.b = kb;
@@ -2189,7 +2189,7 @@ fn unknowns_of(v: &[f64; NQ]) -> Unknowns {
 /// The knot interval after an error estimate `e` > 1 (relative to the tolerance, ∝ h⁴):
 /// aimed at half the tolerance, at most a quarter of the old one, at least one step.
 fn shrink(interval: u32, e: f64) -> u32 {
-    let f = (0.5 / e).powf(0.25).max(0.25);
+    let f = (0.5 / e).sqrt().sqrt().max(0.25);
     (((interval as f64) * f).floor() as u32).clamp(1, interval.saturating_sub(1).max(1))
 }
 
