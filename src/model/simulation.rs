@@ -2013,7 +2013,7 @@ impl WhiskerSim {
     /// Moves the basis with the contact: when ε has drifted more than the drift tolerance from
     /// the basis' ε, to the table node nearest to it — through the drift ladder once the basis
     /// sits on a node (a contact starts, and events happen, at any ε).
-    #[inline(never)]
+    #[inline]
     fn maybe_drift(&mut self, scene: &Scene, t: f64) {
         let cond = self.basis.condition;
         if cond == TipCondition::Free {
@@ -2026,6 +2026,12 @@ impl WhiskerSim {
         if (eps - self.basis.eps).abs() <= self.params.drift_tolerance {
             return;
         }
+        self.drift(scene, cond, eps);
+    }
+
+    /// [`Self::maybe_drift`] past the tolerance: to the node nearest `eps`.
+    #[inline(never)]
+    fn drift(&mut self, scene: &Scene, cond: TipCondition, eps: f64) {
         let (lo, hi) = self.bank.pinned.range();
         if !(lo..=hi).contains(&eps) {
             self.flags |= flag::OUTSIDE_TABLE;
