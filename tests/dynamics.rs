@@ -5,7 +5,10 @@
 use whisker_emu::model::dynamics::events::{
     detachment, project_by_quadrature, release_from_edge, shock, EventSample,
 };
-use whisker_emu::model::dynamics::projection::{overlap_matrix, BasisRef, TupleGrid};
+use whisker_emu::model::dynamics::profile::{QsProfile, StaticShape};
+use whisker_emu::model::dynamics::projection::{
+    overlap_matrix, project_jump, project_profile, BasisRef, QsJump, TupleGrid,
+};
 use whisker_emu::model::modes::{ExactModes, ModeBasis, ModeTable, TipCondition};
 use whisker_emu::model::quadrature::CompositeRule;
 use whisker_emu::model::whisker::Whisker;
@@ -507,6 +510,42 @@ fn table_bases_project_like_exact_ones() {
         for (a, b) in pt.iter().zip(&px) {
             assert!((a - b).abs() < 1e-7, "{e1}→{e2}: table {a} vs exact {b}");
         }
+    }
+}
+
+/// A jump's two profiles projected at once: the same bits as one at a time, whether they split
+/// at one point (each mode's shape there evaluated once) or not.
+#[test]
+fn a_jump_projects_as_its_two_profiles() {
+    let table = ModeTable::build(
+        TipCondition::Pinned,
+        8,
+        0.05,
+        0.5,
+        ModeTable::DEFAULT_SPACING,
+    )
+    .unwrap();
+    let basis = table.basis(0.2, 8);
+    let b = BasisRef::table(&basis);
+    let shape = StaticShape {
+        c: [0.01, -0.03, 0.004, -0.0005],
+    };
+    for (su, sv) in [(0.23, 0.23), (0.23, 0.26), (0.1, 0.1)] {
+        let jump = QsJump {
+            du: QsProfile::with_contact(su, shape),
+            dv: QsProfile::with_contact(
+                sv,
+                StaticShape {
+                    c: [-2.0, 3.0, 0.5, 0.1],
+                },
+            ),
+        };
+        let (mut u1, mut v1, mut u2, mut v2) = ([0.0; 8], [0.0; 8], [0.0; 8], [0.0; 8]);
+        project_profile(b, &jump.du, &mut u1);
+        project_profile(b, &jump.dv, &mut v1);
+        project_jump(b, &jump, &mut u2, &mut v2);
+        assert_eq!((u1, v1), (u2, v2), "splits {su}, {sv}");
+        assert!(u1.iter().any(|x| *x != 0.0) && v1.iter().any(|x| *x != 0.0));
     }
 }
 

@@ -35,7 +35,9 @@ use std::sync::Arc;
 use crate::model::contact::{add, Obstacle, Probe, RestPolyline, Shape, Touch, V2};
 use crate::model::drive::{BaseMotion, Drive, DriveState};
 use crate::model::dynamics::profile::QsProfile;
-use crate::model::dynamics::projection::{project_profile, reproject, BasisRef, QsJump, TupleGrid};
+use crate::model::dynamics::projection::{
+    project_jump, project_profile, reproject, BasisRef, QsJump, TupleGrid,
+};
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
 use crate::model::statics::{
@@ -1825,8 +1827,7 @@ impl WhiskerSim {
         let bref = self.basis_ref();
         let mut bu = [0.0; crate::model::modes::MAX_MODES];
         let mut bv = [0.0; crate::model::modes::MAX_MODES];
-        project_profile(bref, &jump.du, &mut bu[..n]);
-        project_profile(bref, &jump.dv, &mut bv[..n]);
+        project_jump(bref, jump, &mut bu[..n], &mut bv[..n]);
         for i in 0..n {
             self.state.q[i] += bu[i];
             self.state.qd[i] += bv[i];

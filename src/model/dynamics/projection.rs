@@ -335,6 +335,30 @@ pub fn project_profile(basis: BasisRef<'_>, p: &QsProfile, out: &mut [f64]) {
     }
 }
 
+/// [`project_profile`] of a jump's displacement and velocity profiles at once: when they split
+/// at the same point (they do: both change at the contact), each mode's shape there is
+/// evaluated once for both. The same numbers as two calls.
+pub fn project_jump(basis: BasisRef<'_>, jump: &QsJump, out_u: &mut [f64], out_v: &mut [f64]) {
+    let (du, dv) = (&jump.du, &jump.dv);
+    if du.split != dv.split {
+        project_profile(basis, du, out_u);
+        project_profile(basis, dv, out_v);
+        return;
+    }
+    let b = basis.basis;
+    let inside = du.split > b.eps && du.split < 1.0;
+    for (i, (ou, ov)) in out_u
+        .iter_mut()
+        .zip(out_v.iter_mut())
+        .enumerate()
+        .take(b.len())
+    {
+        let mid = inside.then(|| basis.tuple_at(i, du.split));
+        *ou = du.project(b.kappa[i], b.eps, &b.at_eps[i], &b.at_base[i], mid.as_ref());
+        *ov = dv.project(b.kappa[i], b.eps, &b.at_eps[i], &b.at_base[i], mid.as_ref());
+    }
+}
+
 /// Re-expresses `state` (on `old`) on `new` across an event with quasi-static jump `jump`,
 /// writing `out`. `overlap` is scratch for `new.len() × old.len()` values; no allocation.
 pub fn reproject(
@@ -348,8 +372,7 @@ pub fn reproject(
     let (no, nn) = (old.basis.len(), new.basis.len());
     overlap_matrix(old, new, overlap);
     out.resize(nn);
-    project_profile(new, &jump.du, &mut out.q);
-    project_profile(new, &jump.dv, &mut out.qd);
+    project_jump(new, jump, &mut out.q, &mut out.qd);
     for i in 0..nn {
         let row = &overlap[i * no..(i + 1) * no];
         let (mut q, mut qd) = (0.0, 0.0);
