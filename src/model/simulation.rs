@@ -517,6 +517,9 @@ struct ContactState {
     /// The cubic predictor's miss at a (when a was predicted from `prev`'s cubic): carried
     /// over to the next prediction as Newton's start.
     last_miss: Option<PredictorMiss>,
+    /// The event functions at knot b, once evaluated (keyed by b's time): b becomes the next
+    /// a, whose values the next knot's check needs again.
+    g_b: Option<(f64, [f64; NE])>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -1461,6 +1464,7 @@ impl WhiskerSim {
                     };
                     let mut ns = st;
                     ns.a = k;
+                    ns.g_b = None;
                     ns.prev = None;
                     ns.last_miss = None;
                     ns.pending = None;
@@ -1731,6 +1735,7 @@ impl WhiskerSim {
             interval: 4,
             prev: None,
             last_miss: None,
+            g_b: None,
         };
         self.phase = Phase::Contact(st);
         let eps = 1.0 - k.q[Q_SIGMA];

@@ -81,7 +81,10 @@ impl WhiskerSim {
         let Phase::Contact(st) = &self.phase else {
             return;
         };
-        let ga = self.event_values(scene, st, &st.a);
+        let ga = match st.g_b {
+            Some((t, g)) if t == st.a.t => g,
+            _ => self.event_values(scene, st, &st.a),
+        };
         let gb = self.event_values(scene, st, &st.b);
         let mut first: Option<(f64, usize, Knot)> = None;
         let mut normal_event = None;
@@ -111,9 +114,15 @@ impl WhiskerSim {
             self.flags |= flag::LARGE_DEFLECTION;
         }
         self.second = second;
-        if let (Some((_, e, k)), Phase::Contact(st)) = (first, &mut self.phase) {
-            st.b = k;
-            st.pending = Some(e);
+        if let Phase::Contact(st) = &mut self.phase {
+            match first {
+                Some((_, e, k)) => {
+                    st.b = k;
+                    st.pending = Some(e);
+                    st.g_b = None;
+                }
+                None => st.g_b = Some((st.b.t, gb)),
+            }
         }
     }
 

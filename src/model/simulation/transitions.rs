@@ -14,6 +14,7 @@ impl WhiskerSim {
             last_miss: None,
             pending: None,
             det_sign: nk.sol.jac_det.signum(),
+            g_b: None,
             ..st
         });
         self.schedule_next_knot(scene);
@@ -43,6 +44,7 @@ impl WhiskerSim {
             interval: 4,
             prev: None,
             last_miss: None,
+            g_b: None,
         });
         let eps = 1.0 - nk.q[Q_SIGMA];
         let jump = QsJump {
