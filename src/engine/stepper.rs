@@ -160,7 +160,8 @@ impl Stepper {
         self.ticks.clear();
         for k in self.tick..self.tick + n {
             let (t0, t1) = (k as f64 * self.dt, (k + 1) as f64 * self.dt);
-            self.ticks.push(Tick::new(&self.scene, t0, t1));
+            let tick = Tick::after(self.ticks.last(), &self.scene, t0, t1);
+            self.ticks.push(tick);
         }
         let lanes = self.pool.lanes();
         let mut in_contact = 0;

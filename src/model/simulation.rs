@@ -92,12 +92,22 @@ pub struct Tick {
 impl Tick {
     /// The step `[t0, t1]` of `scene`.
     pub fn new(scene: &Scene, t0: f64, t1: f64) -> Self {
+        Self::after(None, scene, t0, t1)
+    }
+
+    /// [`Self::new`], taking the drive at t0 from the step `prev` when it ended there (the
+    /// same evaluation).
+    pub fn after(prev: Option<&Self>, scene: &Scene, t0: f64, t1: f64) -> Self {
         let mut smooth = true;
         scene.drive.kinks(t0, t1, |_, _| smooth = false);
+        let drive_start = match prev {
+            Some(p) if p.t1 == t0 => p.drive_end,
+            _ => scene.drive.state(t0),
+        };
         Self {
             t0,
             t1,
-            drive_start: scene.drive.state(t0),
+            drive_start,
             drive_end: scene.drive.state(t1),
             smooth,
         }
