@@ -58,8 +58,8 @@ const _: () = assert!(2.0 * ANGLE_TOL_RAD < BIN_RAD);
 const LOAD_FLOOR: f64 = 0.01;
 
 /// What a search reads of an entry first (the entries themselves are ~700 bytes each, and the
-/// tables of a large array do not fit in the caches): a set's tags share one or two cache
-/// lines, and only an entry whose tag matches is read.
+/// tables of a large array do not fit in the caches): a set's tags lie together (32 bytes
+/// each), and only an entry whose tag matches is read.
 #[derive(Debug, Clone, Copy)]
 struct Tag {
     /// The entry's base angle (NaN: no entry).
