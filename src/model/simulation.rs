@@ -1305,13 +1305,14 @@ impl WhiskerSim {
     /// quasi-static displacement and slope (reduced, per s²).
     #[inline]
     fn forcing_accels(&mut self, scene: &Scene, t: f64) -> (f64, [f64; 3]) {
-        let (a_perp, theta_dd) = if scene.base.linear == [0.0, 0.0]
-            && scene.base.angular == 0.0
-            && t == self.drive_end.0
-        {
+        let at_rest = scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0;
+        let (a_perp, theta_dd) = if at_rest && t == self.drive_end.0 {
             // A base at rest, at the step's end: the drive's acceleration alone (what the
             // base state would give), without composing the base state.
             (0.0, self.drive_end.1.accel)
+        } else if at_rest && t == self.drive_start.0 {
+            // The same at the step's start (the step after a knot or an event).
+            (0.0, self.drive_start.1.accel)
         } else {
             let b = self.base_state(scene, t);
             let a_perp = if b.accel == [0.0, 0.0] {
