@@ -1239,7 +1239,7 @@ impl WhiskerSim {
                     accel,
                 );
             } else {
-                self.forcing(scene, t1, false);
+                self.forcing_from(a_perp, accel, false);
                 self.propagator.step(&mut self.state, &self.f0, &self.f1);
             }
         }
@@ -1339,7 +1339,12 @@ impl WhiskerSim {
 
     /// Modal forcing `f_i(t) = −∫s²(a_frame + Ü_qs)V_i` into f0 (`start`) or f1.
     fn forcing(&mut self, scene: &Scene, t: f64, start: bool) {
-        let (a_perp, [theta_dd, ddd, add]) = self.forcing_accels(scene, t);
+        let (a_perp, accel) = self.forcing_accels(scene, t);
+        self.forcing_from(a_perp, accel, start);
+    }
+
+    /// [`Self::forcing`] from its accelerations (as [`Self::forcing_accels`] gives them).
+    fn forcing_from(&mut self, a_perp: f64, [theta_dd, ddd, add]: [f64; 3], start: bool) {
         let n = self.basis.len();
         let p = &self.proj;
         let out = if start { &mut self.f0 } else { &mut self.f1 };
