@@ -260,25 +260,12 @@ impl Recall {
 
     /// The set of a problem: its angle bin, the kind of its contact and where its surface lies,
     /// hashed (problems cluster in angle — an event's iterates, the solves at the event, a
-    /// landing's steps — and would crowd one set).
-    fn set_of(&self, angle: f64, spec: &ContactSpec) -> usize {
+    /// landing's steps — and would crowd one set). `parts` = [`Self::set_parts`] of its
+    /// contact.
+    fn set_of(&self, angle: f64, (kind, parts): (u64, [u64; 3])) -> usize {
         let bin = (angle / BIN_RAD).floor() as i64 as u64;
-        let kind = match spec.friction {
-            Friction::Slide { dir } if dir > 0.0 => 1,
-            Friction::Slide { .. } => 2,
-            Friction::Stick { .. } => 3,
-        } + 4 * u64::from(spec.at == WhiskerPoint::Tip);
-        // Where the surface lies, coarsely (a landing moves it onto the whisker and back, in
-        // steps, at one base angle): two problems within the tolerance fall in different bins
-        // one time in ~10³, and are solved then.
-        let at = match spec.surface {
-            Surface::Point { p } | Surface::Line { p, .. } | Surface::Circle { c: p, .. } => p,
-        };
-        let place = |x: f64| (x / SURFACE_BIN).floor() as i64 as u64;
         let mut h = bin ^ (kind << 56);
-        // And its friction coefficient (the fold homotopy's steps, at one angle on one surface).
-        let mu = (spec.mu / MU_BIN).floor() as i64 as u64;
-        for part in [place(at[0]), place(at[1]), mu] {
+        for part in parts {
             h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         }
         // The bits of a product depend only on the factors' bits below them: the set was read
@@ -292,6 +279,26 @@ impl Recall {
         (z % self.sets as u64) as usize
     }
 
+    /// What [`Self::set_of`] hashes of a contact besides the angle: its kind, and where its
+    /// surface lies and its friction coefficient, in bins.
+    fn set_parts(spec: &ContactSpec) -> (u64, [u64; 3]) {
+        let kind = match spec.friction {
+            Friction::Slide { dir } if dir > 0.0 => 1,
+            Friction::Slide { .. } => 2,
+            Friction::Stick { .. } => 3,
+        } + 4 * u64::from(spec.at == WhiskerPoint::Tip);
+        // Where the surface lies, coarsely (a landing moves it onto the whisker and back, in
+        // steps, at one base angle): two problems within the tolerance fall in different bins
+        // one time in ~10³, and are solved then.
+        let at = match spec.surface {
+            Surface::Point { p } | Surface::Line { p, .. } | Surface::Circle { c: p, .. } => p,
+        };
+        let place = |x: f64| (x / SURFACE_BIN).floor() as i64 as u64;
+        // And its friction coefficient (the fold homotopy's steps, at one angle on one surface).
+        let mu = (spec.mu / MU_BIN).floor() as i64 as u64;
+        (kind, [place(at[0]), place(at[1]), mu])
+    }
+
     /// The entry, among those that may hold the problem of `spec` at `clamp` (its angle's
     /// sets, within the tolerance either side), for that problem that also satisfies `pred`.
     fn find(
@@ -303,8 +310,9 @@ impl Recall {
         if self.sets == 0 {
             return None;
         }
-        let lo = self.set_of(clamp.angle - ANGLE_TOL_RAD, spec);
-        let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, spec);
+        let parts = Self::set_parts(spec);
+        let lo = self.set_of(clamp.angle - ANGLE_TOL_RAD, parts);
+        let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, parts);
         let sets = [lo, hi];
         let sets = if lo == hi { &sets[..1] } else { &sets[..] };
         let key = exact_key(clamp, spec);
@@ -355,7 +363,7 @@ impl Recall {
             return;
         }
         self.clock += 1;
-        let s = self.set_of(clamp.angle, spec);
+        let s = self.set_of(clamp.angle, Self::set_parts(spec));
         let ways = s * WAYS..(s + 1) * WAYS;
         let oldest = ways
             .clone()
