@@ -7,6 +7,7 @@ pub mod drive;
 pub mod dynamics;
 pub mod modes;
 pub mod quadrature;
+pub mod rounding;
 pub mod simulation;
 pub mod statics;
 pub mod trig;

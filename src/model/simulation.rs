@@ -40,6 +40,7 @@ use crate::model::dynamics::projection::{
 };
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
+use crate::model::rounding::floor_nonneg;
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Solution, StaticsError, Surface, Unknowns,
     WhiskerPoint,
@@ -1869,7 +1870,7 @@ impl WhiskerSim {
         let dt = self.params.dt;
         // The next knot lies `interval` steps ahead on the step grid (deterministic placement).
         let ta = st.a.t;
-        let grid = (ta / dt + 1e-9).floor();
+        let grid = floor_nonneg(ta / dt + 1e-9);
         let tol = self.params.statics_tolerance;
         let max = self.params.statics_interval.max(1);
         let mut interval = st.interval.clamp(1, max);
@@ -1995,7 +1996,7 @@ impl WhiskerSim {
                     shrink(interval, e)
                 } else {
                     let grow = (0.5 / e).sqrt().sqrt();
-                    (((interval as f64) * grow).floor() as u32).clamp(1, max)
+                    (((interval as f64) * grow) as u32).clamp(1, max)
                 };
                 st.b = kb;
                 st.pending = None;
@@ -2218,7 +2219,8 @@ fn unknowns_of(v: &[f64; NQ]) -> Unknowns {
 /// aimed at half the tolerance, at most a quarter of the old one, at least one step.
 fn shrink(interval: u32, e: f64) -> u32 {
     let f = (0.5 / e).sqrt().sqrt().max(0.25);
-    (((interval as f64) * f).floor() as u32).clamp(1, interval.saturating_sub(1).max(1))
+    // (`as` truncates: the floor of a positive value.)
+    (((interval as f64) * f) as u32).clamp(1, interval.saturating_sub(1).max(1))
 }
 
 /// Linear extrapolation of a knot's unknowns to time t (predictor of the continuation).

@@ -25,6 +25,7 @@
 //! μ; the entry of a set least recently stored or recalled is replaced first. A search reads
 //! the set's compact tags and only the entry whose tag matches.
 
+use crate::model::rounding::floor_i64;
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
     WhiskerPoint,
@@ -263,7 +264,7 @@ impl Recall {
     /// landing's steps — and would crowd one set). `parts` = [`Self::set_parts`] of its
     /// contact.
     fn set_of(&self, angle: f64, (kind, parts): (u64, [u64; 3])) -> usize {
-        let bin = (angle / BIN_RAD).floor() as i64 as u64;
+        let bin = floor_i64(angle / BIN_RAD) as u64;
         let mut h = bin ^ (kind << 56);
         for part in parts {
             h = (h ^ part).wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -293,9 +294,9 @@ impl Recall {
         let at = match spec.surface {
             Surface::Point { p } | Surface::Line { p, .. } | Surface::Circle { c: p, .. } => p,
         };
-        let place = |x: f64| (x / SURFACE_BIN).floor() as i64 as u64;
+        let place = |x: f64| floor_i64(x / SURFACE_BIN) as u64;
         // And its friction coefficient (the fold homotopy's steps, at one angle on one surface).
-        let mu = (spec.mu / MU_BIN).floor() as i64 as u64;
+        let mu = floor_i64(spec.mu / MU_BIN) as u64;
         (kind, [place(at[0]), place(at[1]), mu])
     }
 
