@@ -209,10 +209,18 @@ impl Stepper {
                 let (mut ev, mut fl) = (0u32, 0u32);
                 // Only the batch's last step fills a sample (the frame is made of those).
                 if let Some((last, first)) = ticks.split_last() {
-                    for tick in first {
-                        let (e, f) = sim.step_quiet(sc, tick);
-                        ev |= e;
+                    let mut rest = first;
+                    while !rest.is_empty() {
+                        // The whole steps at once, then the step with a breakpoint alone.
+                        let (done, f) = sim.whole_steps_quiet(sc, rest);
                         fl |= f;
+                        rest = &rest[done..];
+                        if let Some((tick, more)) = rest.split_first() {
+                            let (e, f) = sim.step_quiet(sc, tick);
+                            ev |= e;
+                            fl |= f;
+                            rest = more;
+                        }
                     }
                     sim.step(sc, last, &mut out);
                     ev |= out.events;

@@ -177,7 +177,7 @@ impl Propagator {
     /// (a turning frame alone: `rotation` = r, the base rotation's projections; θ̈ [rad/s²])
     /// and written to `f1` for the next step: the same numbers as computing `f1` first, without
     /// storing it and reading it back.
-    #[inline]
+    #[inline(always)]
     pub fn step_turning(
         &mut self,
         state: &mut ModalState,
@@ -207,7 +207,7 @@ impl Propagator {
     /// rotation and of the contact's unit displacement and slope; `accel` = θ̈ [rad/s²] and the
     /// contact's displacement and slope accelerations, reduced), written to `f1` for the next
     /// step. The same numbers as computing `f1` first.
-    #[inline]
+    #[inline(always)]
     pub fn step_contact(
         &mut self,
         state: &mut ModalState,

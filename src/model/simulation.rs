@@ -1136,6 +1136,68 @@ impl WhiskerSim {
         (self.events, flags)
     }
 
+    /// [`Self::step_quiet`] through the leading `ticks` that are whole steps — no breakpoint
+    /// due (no contact check, knot or drive kink), the common case — with what is the same
+    /// for all of them read once. Returns how many ticks it advanced and their flags (such a
+    /// step has no events); the caller takes the next tick with [`Self::step_quiet`]. Each
+    /// step does the operations `step_quiet` would, in the same order: the same results, bit
+    /// for bit. No allocation.
+    pub fn whole_steps_quiet(&mut self, scene: &Scene, ticks: &[Tick]) -> (usize, u32) {
+        if !self.started {
+            return (0, 0);
+        }
+        // What `whole_step` checks, but the step's times: a whole step changes neither the
+        // phase nor the next breakpoint, and a drift (the only other change) ends the run by
+        // invalidating the forcing.
+        let (clear_until, drifts) = match &self.phase {
+            Phase::Free { next_check, .. } => (*next_check, false),
+            Phase::Contact(st) => (st.b.t, st.pending.is_none()),
+        };
+        let second = if self.second && matches!(self.phase, Phase::Contact(_)) {
+            flag::SECOND_CONTACT
+        } else {
+            0
+        };
+        // The drive at each step's end is set below, before the step (it is the tick's).
+        let turning_only = matches!(self.phase, Phase::Free { .. })
+            && scene.base.linear == [0.0, 0.0]
+            && scene.base.angular == 0.0;
+        let dt = self.params.dt;
+        let mut flags = 0;
+        let mut done = 0;
+        for tick in ticks {
+            let (t0, t1) = (tick.t0, tick.t1);
+            if !(tick.smooth
+                && clear_until > t1
+                && self.f_valid
+                && (t1 - t0 - dt).abs() <= 1e-9 * dt)
+            {
+                break;
+            }
+            // As `advance`, but for what no whole step reads, set once after the run: the
+            // drive at the step's start (a whole step evaluates at t1 only, and an earlier
+            // step's start time never equals it), the events (none) and `sampled`.
+            self.base_cache.set(None);
+            self.drive_end = (t1, tick.drive_end);
+            self.whole_step_body(scene, t1, turning_only);
+            self.t_now = t1;
+            if drifts {
+                self.maybe_drift(scene, t1);
+            }
+            // As `step_quiet`.
+            self.flags |= second;
+            flags |= self.flags;
+            self.flags &= !flag::TRANSIENT;
+            done += 1;
+        }
+        if let Some(last) = ticks[..done].last() {
+            self.sampled = false;
+            self.events = 0;
+            self.drive_start = (last.t0, last.drive_start);
+        }
+        (done, flags)
+    }
+
     fn advance(&mut self, scene: &Scene, tick: &Tick) {
         let (t0, t1) = (tick.t0, tick.t1);
         self.events = 0;
@@ -1210,12 +1272,20 @@ impl WhiskerSim {
         if !clear || !self.f_valid || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt {
             return false;
         }
-        std::mem::swap(&mut self.f0, &mut self.f1);
-        if matches!(self.phase, Phase::Free { .. })
+        let turning_only = matches!(self.phase, Phase::Free { .. })
             && scene.base.linear == [0.0, 0.0]
             && scene.base.angular == 0.0
-            && t1 == self.drive_end.0
-        {
+            && t1 == self.drive_end.0;
+        self.whole_step_body(scene, t1, turning_only);
+        true
+    }
+
+    /// [`Self::whole_step`] once its conditions hold; `turning_only`: free, with the base at
+    /// rest and the step's end drive at hand.
+    #[inline(always)]
+    fn whole_step_body(&mut self, scene: &Scene, t1: f64, turning_only: bool) {
+        std::mem::swap(&mut self.f0, &mut self.f1);
+        if turning_only {
             // In air with the base at rest: the forcing is the turning frame's alone (what
             // `forcing` computes then), fused into the step.
             let theta_dd = self.drive_end.1.accel;
@@ -1244,7 +1314,6 @@ impl WhiskerSim {
                 self.propagator.step(&mut self.state, &self.f0, &self.f1);
             }
         }
-        true
     }
 
     fn next_breakpoint(&mut self, scene: &Scene, t: f64, t1: f64) -> (f64, Action) {
@@ -1304,7 +1373,7 @@ impl WhiskerSim {
     /// The accelerations that force the modes at t: of the base perpendicular to the whisker
     /// (reduced, per s²), the base's turning θ̈ [rad/s²], and in contact the contact's
     /// quasi-static displacement and slope (reduced, per s²).
-    #[inline]
+    #[inline(always)]
     fn forcing_accels(&mut self, scene: &Scene, t: f64) -> (f64, [f64; 3]) {
         let at_rest = scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0;
         let (a_perp, theta_dd) = if at_rest && t == self.drive_end.0 {
