@@ -1146,9 +1146,8 @@ impl WhiskerSim {
         if !self.started {
             return (0, 0);
         }
-        // What `whole_step` checks, but the step's times: a whole step changes neither the
-        // phase nor the next breakpoint, and a drift (the only other change) ends the run by
-        // invalidating the forcing.
+        // What `whole_step` checks, but the step's times: neither a whole step nor a drift
+        // changes the phase or the next breakpoint.
         let (clear_until, drifts) = match &self.phase {
             Phase::Free { next_check, .. } => (*next_check, false),
             Phase::Contact(st) => (st.b.t, st.pending.is_none()),
@@ -1182,7 +1181,7 @@ impl WhiskerSim {
             self.whole_step_body(scene, t1, turning_only);
             self.t_now = t1;
             if drifts {
-                self.maybe_drift(scene, t1);
+                self.maybe_drift_after_step(scene, t1);
             }
             // As `step_quiet`.
             self.flags |= second;
@@ -1214,7 +1213,7 @@ impl WhiskerSim {
         self.t_now = t1;
         if let Phase::Contact(st) = &self.phase {
             if st.pending.is_none() {
-                self.maybe_drift(scene, t1);
+                self.maybe_drift_after_step(scene, t1);
             }
         }
     }
@@ -2119,6 +2118,19 @@ impl WhiskerSim {
             return;
         }
         self.drift(scene, cond, eps);
+    }
+
+    /// [`Self::maybe_drift`] at the end of a step, at `t`. A drift invalidates the forcing
+    /// at t (it is projected on the basis): it is computed again on the new basis, the numbers
+    /// the next step would compute at its start, so that the next step can still be whole.
+    #[inline]
+    fn maybe_drift_after_step(&mut self, scene: &Scene, t: f64) {
+        let valid = self.f_valid;
+        self.maybe_drift(scene, t);
+        if valid && !self.f_valid {
+            self.forcing(scene, t, false);
+            self.f_valid = true;
+        }
     }
 
     /// [`Self::maybe_drift`] past the tolerance: to the node nearest `eps`.
