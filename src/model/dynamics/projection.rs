@@ -14,6 +14,7 @@
 use super::profile::{concomitant, QsProfile};
 use super::ModalState;
 use crate::model::modes::{ExactMode, ModeBasis, ShapeTuple, MAX_MODES};
+use crate::model::rounding::round_i64;
 
 /// Relative gap |κ_B² − κ_A²|/(κ_Aκ_B) below which two modes count as nearly degenerate.
 const DEGENERATE: f64 = 1e-4;
@@ -94,7 +95,7 @@ impl TupleGrid {
     /// Tuple of mode `i` at `s` (within the grid's range).
     pub fn at(&self, i: usize, s: f64) -> ShapeTuple {
         let n = self.kappa.len();
-        let k = (((s.ln() - self.ln_lo) / self.step).round().max(0.0) as usize).min(self.nodes - 1);
+        let k = (round_i64((s.ln() - self.ln_lo) / self.step).max(0) as usize).min(self.nodes - 1);
         let sk = Self::node_s(self.ln_lo, self.step, k, self.nodes);
         propagate_tuple(self.kappa[i], sk, self.tuples[k * n + i], s)
     }

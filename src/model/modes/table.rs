@@ -12,6 +12,7 @@
 
 use super::exact::{root_spacing, scan_roots, ExactMode};
 use super::{check_args, ModeError, ShapeTuple, TipCondition};
+use crate::model::rounding::round_i64;
 
 /// Powers of the free length removed before interpolating V, V', s⁴V'', (s⁴V'')'.
 const LENGTH_POWERS: [f64; 4] = [0.5, 1.5, 2.5, 3.5];
@@ -176,8 +177,8 @@ impl ModeTable {
     /// The node nearest to `eps` in ln(ε/(1−ε)) (the end nodes beyond the range).
     pub fn nearest_node(&self, eps: f64) -> usize {
         let eps = eps.clamp(self.lo, self.hi);
-        let u = ((logit(eps) - self.u_lo) / self.du).round();
-        (u.max(0.0) as usize).min(self.nodes - 1)
+        let u = round_i64((logit(eps) - self.u_lo) / self.du);
+        (u.max(0) as usize).min(self.nodes - 1)
     }
 
     /// The interpolated basis at `eps` (clamped to the table range), first `n` modes.
