@@ -1081,7 +1081,7 @@ impl WhiskerSim {
             sol.x.sigma
         };
         let phi = sol.end.rest_angle;
-        let c_int = 2.0 * clamp.curvature * phi.cos().powi(3);
+        let c_int = 2.0 * clamp.curvature * sol.rest_cos.powi(3);
         let a = -(sol.end.y[2] - clamp.angle - phi);
         let ad = -(rates.end[2] - b.rate - c_int * rates.sigma);
         let mut q = [0.0; NQ];

@@ -211,6 +211,9 @@ pub struct Solution {
     pub beta: f64,
     /// Determinant of the residual Jacobian (its sign change marks a fold).
     pub jac_det: f64,
+    /// cos φ of the rest tangent angle at the contact (`end.rest_angle`), which every knot
+    /// made from the solution needs: computed once with it (a recalled solution brings it).
+    pub rest_cos: f64,
     jac: [[f64; 4]; 4],
     dim: usize,
 }
@@ -665,6 +668,7 @@ pub fn solve_within(
                 slip: lin.slip,
                 beta: lin.beta,
                 jac_det: det,
+                rest_cos: e.rest_angle.cos(),
                 jac: lin.j,
                 dim: n,
             });
@@ -694,6 +698,7 @@ pub fn solve_within(
                 slip: l2.slip,
                 beta: l2.beta,
                 jac_det: det,
+                rest_cos: en.rest_angle.cos(),
                 jac: lin.j,
                 dim: n,
             });
