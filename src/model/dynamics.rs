@@ -82,7 +82,7 @@ pub struct Propagator {
 }
 
 /// Whether this CPU runs the AVX builds of the step kernels.
-fn cpu_has_avx() -> bool {
+pub(crate) fn cpu_has_avx() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx")

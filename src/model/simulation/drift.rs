@@ -6,7 +6,7 @@
 
 use crate::model::dynamics::profile::{Condition, QsProfile, StaticShape};
 use crate::model::dynamics::projection::{overlap_matrix, project_profile, BasisRef};
-use crate::model::dynamics::ModalState;
+use crate::model::dynamics::{cpu_has_avx, ModalState};
 use crate::model::modes::{ModeBasis, ModeError, ModeTable, TipCondition};
 
 /// Projections of the static shapes used by the forcing and the jumps, on one basis.
@@ -158,6 +158,8 @@ pub struct DriftLadder {
     /// that a climb runs over contiguous new modes); `down[k]`: k + 1 → k.
     up: Vec<f64>,
     down: Vec<f64>,
+    /// The CPU runs AVX (detected once, when the ladder is built).
+    avx: bool,
 }
 
 impl DriftLadder {
@@ -198,6 +200,7 @@ impl DriftLadder {
             proj,
             up,
             down,
+            avx: cpu_has_avx(),
         })
     }
 
@@ -259,8 +262,7 @@ impl DriftLadder {
                 <&mut [f64; 8]>::try_from(&mut scratch.q[..]),
                 <&mut [f64; 8]>::try_from(&mut scratch.qd[..]),
             ) {
-                mat_vec_8(m, q, oq);
-                mat_vec_8(m, qd, oqd);
+                mat_vec_8_pair(self.avx, m, [q, qd], [oq, oqd]);
             } else {
                 for (v, out) in [(&state.q, &mut scratch.q), (&state.qd, &mut scratch.qd)] {
                     out.fill(0.0);
@@ -277,8 +279,33 @@ impl DriftLadder {
     }
 }
 
-/// `out = m·v` for a column-major 8 × 8 `m`, each element summed over j in order.
+/// [`mat_vec_8`] of both vectors, in the AVX build when `avx` (the CPU runs it).
 #[inline]
+fn mat_vec_8_pair(avx: bool, m: &[f64; 64], v: [&[f64; 8]; 2], out: [&mut [f64; 8]; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        // SAFETY: the caller detected AVX on this CPU.
+        return unsafe { mat_vec_8_pair_avx(m, v, out) };
+    }
+    let _ = avx;
+    let [o0, o1] = out;
+    mat_vec_8(m, v[0], o0);
+    mat_vec_8(m, v[1], o1);
+}
+
+/// [`mat_vec_8`] of both vectors, compiled for AVX: the same multiplications and additions
+/// in the same order, four lanes at a time instead of two (no fused multiply-add: the same
+/// bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn mat_vec_8_pair_avx(m: &[f64; 64], v: [&[f64; 8]; 2], out: [&mut [f64; 8]; 2]) {
+    let [o0, o1] = out;
+    mat_vec_8(m, v[0], o0);
+    mat_vec_8(m, v[1], o1);
+}
+
+/// `out = m·v` for a column-major 8 × 8 `m`, each element summed over j in order.
+#[inline(always)]
 fn mat_vec_8(m: &[f64; 64], v: &[f64; 8], out: &mut [f64; 8]) {
     let mut acc = [0.0; 8];
     for (j, col) in m.chunks_exact(8).enumerate() {
@@ -363,5 +390,24 @@ mod tests {
         let mut p = ShapeProjections::with_capacity(8);
         p.compute(BasisRef::table(l.basis(20)));
         assert_eq!(p.rotation, l.projections(20).rotation);
+    }
+
+    #[test]
+    fn the_avx_climb_gives_the_same_bits() {
+        if !cpu_has_avx() {
+            return;
+        }
+        // Values of mixed signs and magnitudes, whose sums round differently in other orders.
+        let x =
+            |k: usize| ((k as f64 * 0.618_033_988_75).fract() - 0.5) * 10f64.powi(k as i32 % 7 - 3);
+        let m: [f64; 64] = std::array::from_fn(x);
+        let v: [f64; 8] = std::array::from_fn(|k| x(k + 64));
+        let w: [f64; 8] = std::array::from_fn(|k| x(k + 72));
+        let (mut a, mut b, mut c, mut d) = ([0.0; 8], [0.0; 8], [0.0; 8], [0.0; 8]);
+        mat_vec_8_pair(true, &m, [&v, &w], [&mut a, &mut b]);
+        mat_vec_8_pair(false, &m, [&v, &w], [&mut c, &mut d]);
+        assert_eq!(a.map(f64::to_bits), c.map(f64::to_bits));
+        assert_eq!(b.map(f64::to_bits), d.map(f64::to_bits));
+        assert_ne!(a, [0.0; 8]);
     }
 }
