@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use whisker_emu::config::Scenario;
 use whisker_emu::engine::stepper::Stepper;
-use whisker_emu::model::simulation::PhaseKind;
+use whisker_emu::model::simulation::{PhaseKind, WhiskerSim};
 use whisker_emu::scenario::{build, Origin};
 
 const WALL: &str =
@@ -59,12 +59,13 @@ fn main() {
     let whiskers = st.frame().len();
     let mut in_contact = 0usize;
     let mut batch_us = Vec::with_capacity(batches as usize);
-    let recalled = |st: &Stepper| {
+    let sum = |st: &Stepper, f: fn(&WhiskerSim) -> (u64, u64)| {
         st.sims()
             .iter()
-            .map(|s| s.recall_counts())
+            .map(f)
             .fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1))
     };
+    let recalled = |st: &Stepper| sum(st, WhiskerSim::recall_counts);
     let before = recalled(&st);
     let start = Instant::now();
     for _ in 0..batches {
@@ -103,5 +104,10 @@ fn main() {
     println!(
         "  equilibria: {hits} recalled, {solves} solved ({:.0} % recalled)",
         100.0 * hits as f64 / (hits + solves).max(1) as f64
+    );
+    let (known, derived) = sum(&st, WhiskerSim::basis_change_counts);
+    println!(
+        "  basis changes (whole run): {known} recalled, {derived} derived ({:.0} % recalled)",
+        100.0 * known as f64 / (known + derived).max(1) as f64
     );
 }

@@ -166,6 +166,7 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         drift_tolerance: sim.drift_tolerance,
         statics_tolerance: sim.statics_tolerance,
         recall_equilibria: sim.recall_equilibria,
+        ..SimParams::default()
     };
 
     // Whiskers: the preset's (in table order), overridden by [[whiskers]] entries of the same

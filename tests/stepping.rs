@@ -1,5 +1,6 @@
-//! The stepper's fast path: whole steps taken in runs (`WhiskerSim::whole_steps_quiet`) give
-//! the same whisker, bit for bit, as the same ticks taken one at a time.
+//! Shortcuts that must not change a bit: whole steps taken in runs
+//! (`WhiskerSim::whole_steps_quiet`) against the same ticks taken one at a time, and basis
+//! changes read from memory against derived again.
 
 use std::sync::Arc;
 
@@ -23,6 +24,10 @@ fn whisker() -> Whisker {
 }
 
 fn sim(bank: &Arc<ModeBank>) -> WhiskerSim {
+    sim_with(bank, SimParams::default())
+}
+
+fn sim_with(bank: &Arc<ModeBank>, params: SimParams) -> WhiskerSim {
     let setup = WhiskerSetup {
         name: "C1".into(),
         whisker: whisker(),
@@ -32,7 +37,7 @@ fn sim(bank: &Arc<ModeBank>) -> WhiskerSim {
         plane_height_m: 0.0,
         mirrored: false,
     };
-    WhiskerSim::new(setup, SimParams::default(), bank.clone())
+    WhiskerSim::new(setup, params, bank.clone())
 }
 
 fn bits(s: &WhiskerSample) -> Vec<u64> {
@@ -52,10 +57,9 @@ fn bits(s: &WhiskerSample) -> Vec<u64> {
     .collect()
 }
 
-#[test]
-fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
-    // Whisking onto a pole and then a wall: free flight, rolling, sliding, detachment.
-    let scene = Scene {
+/// Whisking onto a pole and then a wall: free flight, rolling, sliding, detachment.
+fn scene() -> Scene {
+    Scene {
         obstacles: vec![
             Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap(),
             Obstacle::wall([0.0, 25e-3], [0.0, -1.0], 0.3).unwrap(),
@@ -67,7 +71,12 @@ fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
             phase: -std::f64::consts::FRAC_PI_2,
         },
         base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-    };
+    }
+}
+
+#[test]
+fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
+    let scene = scene();
     let bank = Arc::new(ModeBank::new(&[whisker().s_tip()], 8).unwrap());
     let (mut one, mut runs) = (sim(&bank), sim(&bank));
     let dt = SimParams::default().dt;
@@ -122,4 +131,33 @@ fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
     );
     assert_ne!(events, 0, "no contact event");
     assert!(in_runs > 250 * (batch - 1) / 2, "{in_runs} steps in runs");
+}
+
+#[test]
+fn remembered_basis_changes_give_the_same_bits_as_derived_ones() {
+    let scene = scene();
+    let bank = Arc::new(ModeBank::new(&[whisker().s_tip()], 8).unwrap());
+    let mut remembers = sim(&bank);
+    let mut derives = sim_with(
+        &bank,
+        SimParams {
+            recall_basis_changes: 0,
+            ..SimParams::default()
+        },
+    );
+    let dt = SimParams::default().dt;
+    let (mut a, mut b) = (WhiskerSample::default(), WhiskerSample::default());
+    // Three whisk cycles (each meets the changes of the one before).
+    for k in 0..3 * 2500 {
+        let tick = Tick::new(&scene, k as f64 * dt, (k + 1) as f64 * dt);
+        remembers.step(&scene, &tick, &mut a);
+        derives.step(&scene, &tick, &mut b);
+        assert_eq!(bits(&a), bits(&b), "step {k}: {a:?} vs {b:?}");
+    }
+    let (recalled, derived) = remembers.basis_change_counts();
+    assert!(
+        recalled > derived && derived > 0,
+        "{recalled} recalled, {derived} derived"
+    );
+    assert_eq!(derives.basis_change_counts().0, 0);
 }

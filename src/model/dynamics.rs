@@ -93,8 +93,8 @@ pub(crate) fn cpu_has_avx() -> bool {
     }
 }
 
-/// Rows of [`Propagator`]: a, c, b, d, g0, h0, g1, h1.
-const ROWS: usize = 8;
+/// Coefficient rows of a [`Propagator`] per mode: a, c, b, d, g0, h0, g1, h1.
+pub const ROWS: usize = 8;
 
 impl Propagator {
     /// An empty propagator with room for [`MAX_MODES`] modes.

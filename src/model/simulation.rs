@@ -23,6 +23,7 @@
 // or bounded, and boxing them would allocate on the physics thread.
 #![allow(clippy::large_enum_variant, clippy::result_large_err)]
 
+mod basis_changes;
 pub mod drift;
 mod events;
 mod landing;
@@ -36,7 +37,7 @@ use crate::model::contact::{add, Obstacle, Probe, RestPolyline, Shape, Touch, V2
 use crate::model::drive::{BaseMotion, Drive, DriveState};
 use crate::model::dynamics::profile::QsProfile;
 use crate::model::dynamics::projection::{
-    project_jump, project_profile, reproject, BasisRef, QsJump, TupleGrid,
+    project_jump, project_profile, reproject, reproject_with, BasisRef, QsJump, TupleGrid,
 };
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
@@ -46,6 +47,7 @@ use crate::model::statics::{
     WhiskerPoint,
 };
 use crate::model::whisker::Whisker;
+use basis_changes::{BasisChanges, ChangeKey};
 use drift::{DriftLadder, NodeRows, ShapeProjections};
 use track::{
     extrapolate_cubic, hermite, Interp, Knot, PastKnot, PredictorMiss, StepCubics, NQ, Q_A, Q_FX,
@@ -155,6 +157,9 @@ pub struct SimParams {
     /// Equilibria remembered per whisker and recalled when the same problem comes back (a
     /// periodic scene); 0 solves every time.
     pub recall_equilibria: usize,
+    /// Basis changes remembered per whisker with what they derive from the two bases alone
+    /// (exact: any number gives the same results, 0 only slower). Not a configuration key.
+    pub recall_basis_changes: usize,
 }
 
 impl Default for SimParams {
@@ -166,6 +171,9 @@ impl Default for SimParams {
             drift_tolerance: 0.002,
             statics_tolerance: 1e-6,
             recall_equilibria: 2048,
+            // The 54-whisker array at a wall meets 366 distinct changes, seven per whisker;
+            // sixteen leave room for more obstacles at ~2 KB each.
+            recall_basis_changes: 16,
         }
     }
 }
@@ -566,6 +574,8 @@ pub struct WhiskerSim {
     node: Option<usize>,
     /// This whisker's step coefficients at the pinned and the clamped ladder's nodes.
     node_rows: [NodeRows; 2],
+    /// The basis changes it met, with what they derive from the two bases alone.
+    basis_changes: BasisChanges,
     /// Whether the current step fills a sample: then the whole interpolant at its end is
     /// computed once and shared (cached) by the forcing, the drift check and the sample;
     /// otherwise they evaluate only the quantities they need. Same values either way.
@@ -647,6 +657,7 @@ impl WhiskerSim {
             node: None,
             node_rows: [&bank.pinned_ladder, &bank.clamped_ladder]
                 .map(|l| NodeRows::new(l.nodes(), 8 * l.modes())),
+            basis_changes: BasisChanges::new(params.recall_basis_changes, n),
             sampled: false,
             state: ModalState::zeros(n),
             scratch: ModalState::zeros(n),
@@ -688,6 +699,11 @@ impl WhiskerSim {
     /// Equilibria recalled, and solved, so far (see [`SimParams::recall_equilibria`]).
     pub fn recall_counts(&self) -> (u64, u64) {
         self.recall.borrow().counts()
+    }
+
+    /// Basis changes whose basis-only parts were recalled, and derived, so far.
+    pub fn basis_change_counts(&self) -> (u64, u64) {
+        self.basis_changes.counts()
     }
 
     /// The setup.
@@ -911,13 +927,22 @@ impl WhiskerSim {
     }
 
     /// Changes the modal basis to `cond` at `eps` with the quasi-static jump `jump`.
+    /// What depends on the two bases alone (the new basis, the overlap, the step coefficients
+    /// and the projections) is read from [`BasisChanges`] when this change was met before.
     fn change_basis(&mut self, cond: TipCondition, eps: f64, jump: &QsJump) {
         self.node = None;
         let n = self.params.modes;
-        match cond {
-            TipCondition::Free => copy_basis(&self.free.basis, &mut self.next_basis),
-            TipCondition::Pinned => self.bank.pinned.basis_into(eps, n, &mut self.next_basis),
-            TipCondition::Clamped => self.bank.clamped.basis_into(eps, n, &mut self.next_basis),
+        let key = ChangeKey::new(&self.basis, cond, eps);
+        let known = self.basis_changes.find(key);
+        match (known, cond) {
+            (Some(i), _) => self.basis_changes.basis_into(i, &mut self.next_basis),
+            (None, TipCondition::Free) => copy_basis(&self.free.basis, &mut self.next_basis),
+            (None, TipCondition::Pinned) => {
+                self.bank.pinned.basis_into(eps, n, &mut self.next_basis)
+            }
+            (None, TipCondition::Clamped) => {
+                self.bank.clamped.basis_into(eps, n, &mut self.next_basis)
+            }
         }
         let (lo, hi) = self.bank.pinned.range();
         if cond != TipCondition::Free && !(lo..=hi).contains(&eps) {
@@ -926,18 +951,45 @@ impl WhiskerSim {
         {
             let old = Self::basis_ref_of(&self.free, &self.basis);
             let new = Self::basis_ref_of(&self.free, &self.next_basis);
-            reproject(
-                old,
-                new,
-                &self.state,
-                jump,
-                &mut self.scratch,
-                &mut self.overlap,
-            );
+            match known {
+                Some(i) => reproject_with(
+                    old.basis.len(),
+                    new,
+                    &self.state,
+                    jump,
+                    &mut self.scratch,
+                    self.basis_changes.overlap(i),
+                ),
+                None => reproject(
+                    old,
+                    new,
+                    &self.state,
+                    jump,
+                    &mut self.scratch,
+                    &mut self.overlap,
+                ),
+            }
         }
         std::mem::swap(&mut self.state, &mut self.scratch);
         std::mem::swap(&mut self.basis, &mut self.next_basis);
-        self.finish_basis();
+        match known {
+            Some(i) => {
+                self.propagator
+                    .load(self.basis_changes.rows(i), n, self.params.dt);
+                self.basis_changes.projections_into(i, &mut self.proj);
+            }
+            None => {
+                self.finish_basis();
+                let nn = self.basis.len() * self.next_basis.len();
+                self.basis_changes.store(
+                    key,
+                    &self.basis,
+                    &self.overlap[..nn.min(self.overlap.len())],
+                    self.propagator.rows(),
+                    &self.proj,
+                );
+            }
+        }
         self.f_valid = false;
     }
 

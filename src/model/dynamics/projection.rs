@@ -370,8 +370,21 @@ pub fn reproject(
     out: &mut ModalState,
     overlap: &mut [f64],
 ) {
-    let (no, nn) = (old.basis.len(), new.basis.len());
     overlap_matrix(old, new, overlap);
+    reproject_with(old.basis.len(), new, state, jump, out, overlap);
+}
+
+/// [`reproject`] with its overlap matrix (`new.len() × n_old`, from [`overlap_matrix`])
+/// already at hand: the same numbers.
+pub fn reproject_with(
+    n_old: usize,
+    new: BasisRef<'_>,
+    state: &ModalState,
+    jump: &QsJump,
+    out: &mut ModalState,
+    overlap: &[f64],
+) {
+    let (no, nn) = (n_old, new.basis.len());
     out.resize(nn);
     project_jump(new, jump, &mut out.q, &mut out.qd);
     for i in 0..nn {
