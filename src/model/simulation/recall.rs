@@ -329,13 +329,15 @@ impl Recall {
             })
     }
 
+    /// The slot of the entry that answers this problem from `start`, if any (then the last
+    /// to be replaced).
     fn lookup(
         &mut self,
         clamp: &Clamp,
         spec: &ContactSpec,
         start: &Unknowns,
         continued: bool,
-    ) -> Option<Result<Solution, StaticsError>> {
+    ) -> Option<usize> {
         let i = self.find(clamp, spec, |e| {
             distance(&e.start, start) <= START_TOL
                 // A solve that converged within the continuation's iterations converges in a
@@ -349,7 +351,7 @@ impl Recall {
         self.last = Some(i);
         // Used again: the last to be replaced.
         self.tags[i].stamp = self.clock;
-        Some(self.entries[self.tags[i].slot as usize].sol.clone())
+        Some(self.tags[i].slot as usize)
     }
 
     fn store(
@@ -476,9 +478,10 @@ impl Recall {
         start: Unknowns,
         continued: bool,
     ) -> Result<Solution, StaticsError> {
-        if let Some(r) = self.lookup(clamp, spec, &start, continued) {
+        if let Some(slot) = self.lookup(clamp, spec, &start, continued) {
             self.hits += 1;
-            return r;
+            // Copied once, into the caller's result (through an Option it was copied twice).
+            return self.entries[slot].sol.clone();
         }
         self.solves += 1;
         let r = if continued {
