@@ -1261,6 +1261,7 @@ impl WhiskerSim {
         }
         if !(tick.smooth && self.whole_step(scene, t0, t1)) {
             self.advance_by_breakpoints(scene, t0, t1);
+            self.renew_forcing(scene, t1);
         }
         self.t_now = t1;
         if let Phase::Contact(st) = &self.phase {
@@ -2170,6 +2171,22 @@ impl WhiskerSim {
             return;
         }
         self.drift(scene, cond, eps);
+    }
+
+    /// After a step whose end made the forcing stale (a knot there starts a new stretch of
+    /// the track; an event changes the basis): the forcing at its end `t` on what it ended
+    /// with, the numbers the next step would compute at its start — so that the next step can
+    /// be whole. Only where the track has a stretch ahead of t (or the whisker is free).
+    #[inline]
+    fn renew_forcing(&mut self, scene: &Scene, t: f64) {
+        let ahead = match &self.phase {
+            Phase::Free { .. } => true,
+            Phase::Contact(st) => st.a.t <= t && st.b.t > t,
+        };
+        if !self.f_valid && ahead {
+            self.forcing(scene, t, false);
+            self.f_valid = true;
+        }
     }
 
     /// [`Self::maybe_drift`] at the end of a step, at `t`. A drift invalidates the forcing
