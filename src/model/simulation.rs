@@ -1312,16 +1312,19 @@ impl WhiskerSim {
     }
 
     /// The common step, taken whole: no contact check due (free) or no knot (in contact)
-    /// before or at `t1`, a whole physics step (the caller checks that no drive kink lies
-    /// inside it). Returns false (and does nothing) otherwise. The same operations as the
-    /// general path, without its breakpoint search.
+    /// before `t1` — a knot at `t1` itself is reached at the step's end — a whole physics step
+    /// (the caller checks that no drive kink lies inside it). Returns false (and does nothing)
+    /// otherwise. The same operations as the general path, without its breakpoint search.
     #[inline]
     fn whole_step(&mut self, scene: &Scene, t0: f64, t1: f64) -> bool {
-        let clear = match &self.phase {
-            Phase::Free { next_check, .. } => *next_check > t1,
-            Phase::Contact(st) => st.b.t > t1,
+        let (clear, knot_at_end) = match &self.phase {
+            Phase::Free { next_check, .. } => (*next_check > t1, false),
+            Phase::Contact(st) => (st.b.t > t1, st.b.t == t1),
         };
-        if !clear || !self.f_valid || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt {
+        if !(clear || knot_at_end)
+            || !self.f_valid
+            || (t1 - t0 - self.params.dt).abs() > 1e-9 * self.params.dt
+        {
             return false;
         }
         let turning_only = matches!(self.phase, Phase::Free { .. })
@@ -1329,6 +1332,11 @@ impl WhiskerSim {
             && scene.base.angular == 0.0
             && t1 == self.drive_end.0;
         self.whole_step_body(scene, t1, turning_only);
+        if knot_at_end {
+            // As the general path at its knot breakpoint, then at the step's end.
+            self.advance_track(scene);
+            self.renew_forcing(scene, t1);
+        }
         true
     }
 
