@@ -202,6 +202,66 @@ impl Propagator {
         self.count_step(state);
     }
 
+    /// [`Self::step_turning`] over consecutive whole steps, one turning acceleration θ̈ per
+    /// step (`theta_dd`, the drive's at each step's end): before each step `f1` moves to `f0`,
+    /// as the caller of a single step does, and `f0`/`f1` end as after the last step. The same
+    /// operations in the same order as that many single steps (the same bits), without leaving
+    /// the kernel between them. No allocation.
+    pub fn step_turning_run(
+        &mut self,
+        state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
+        rotation: &[f64],
+        theta_dd: &[f64],
+    ) {
+        let n = self.n;
+        let mut done = 0;
+        while done < theta_dd.len() {
+            // Up to the next flush of tiny amplitudes, which falls between the same steps.
+            let until_flush = (propagator::FLUSH_EVERY
+                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
+                as usize;
+            let part = &theta_dd[done..(done + until_flush).min(theta_dd.len())];
+            let fixed = (
+                <&[f64; 64]>::try_from(&self.rows[..]),
+                <&mut [f64; 8]>::try_from(&mut state.q[..n]),
+                <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
+                <&mut [f64; 8]>::try_from(&mut f0[..n]),
+                <&mut [f64; 8]>::try_from(&mut f1[..n]),
+                <&[f64; 8]>::try_from(&rotation[..n]),
+            );
+            match fixed {
+                #[cfg(target_arch = "x86_64")]
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) if self.avx => {
+                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                    unsafe { turning_run_avx(rows, q, qd, f0, f1, ro, part) };
+                }
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) => {
+                    turning_run(rows, q, qd, f0, f1, ro, part)
+                }
+                _ => {
+                    for &a in part {
+                        f0[..n].copy_from_slice(&f1[..n]);
+                        step_turning_rows(
+                            &self.rows,
+                            &mut state.q[..n],
+                            &mut state.qd[..n],
+                            &f0[..n],
+                            &mut f1[..n],
+                            &rotation[..n],
+                            a,
+                        );
+                    }
+                }
+            }
+            for _ in part {
+                self.count_step(state);
+            }
+            done += part.len();
+        }
+    }
+
     /// [`Self::step`] with the forcing at the step's end of a base at rest in contact computed
     /// here: `f1_i = −(θ̈·r_i + d̈·φd_i + ä·φa_i)` (`shapes` = the projections of the base
     /// rotation and of the contact's unit displacement and slope; `accel` = θ̈ [rad/s²] and the
@@ -334,6 +394,42 @@ unsafe fn step_turning_avx(
     step_turning_rows(rows, q, qd, f0, f1, ro, theta_dd)
 }
 
+/// Whole steps of eight modes in a turning frame, one θ̈ per step, `f1` moving to `f0` before
+/// each (see [`Propagator::step_turning_run`]).
+#[inline(always)]
+fn turning_run(
+    rows: &[f64; 64],
+    q: &mut [f64; 8],
+    qd: &mut [f64; 8],
+    f0: &mut [f64; 8],
+    f1: &mut [f64; 8],
+    ro: &[f64; 8],
+    theta_dd: &[f64],
+) {
+    for &a in theta_dd {
+        *f0 = *f1;
+        for i in 0..8 {
+            f1[i] = -(a * ro[i]);
+        }
+        step_rows_fixed(rows, q, qd, f0, f1);
+    }
+}
+
+/// [`turning_run`] compiled for AVX (as [`step_rows_avx`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn turning_run_avx(
+    rows: &[f64; 64],
+    q: &mut [f64; 8],
+    qd: &mut [f64; 8],
+    f0: &mut [f64; 8],
+    f1: &mut [f64; 8],
+    ro: &[f64; 8],
+    theta_dd: &[f64],
+) {
+    turning_run(rows, q, qd, f0, f1, ro, theta_dd)
+}
+
 /// The forcing of a base at rest in contact into `f1`, then [`step_rows`].
 #[inline(always)]
 fn step_contact_rows(
@@ -445,6 +541,63 @@ mod tests {
         assert_eq!(p, q);
     }
 
+    /// Steps taken in one run of the turning kernel are the single steps, bit for bit: the
+    /// state, both forcing vectors and the flushes of tiny amplitudes between them (a run of
+    /// 600 crosses two), for eight modes (the fixed-size kernels, AVX or not) and for six.
+    #[test]
+    fn a_turning_run_is_its_single_steps() {
+        for (n, avx) in [(8usize, true), (8, false), (6, true)] {
+            let mut basis = ModeBasis::with_capacity(TipCondition::Free, n);
+            basis.kappa = (0..n).map(|i| 3.5 + 9.0 * (i * i) as f64).collect();
+            let mut one = Propagator::new();
+            one.prepare(&basis, 2e-3, 0.1, 5e-5);
+            one.avx &= avx;
+            let mut run = one.clone();
+            // The last mode unforced and tiny: a flush sets it to zero.
+            let ro: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i + 1 < n {
+                        0.3 / (i as f64 + 1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let accel: Vec<f64> = (0..600).map(|k| 80.0 * (k as f64 * 0.01).cos()).collect();
+            let mut a = ModalState::zeros(n);
+            for i in 0..n {
+                a.q[i] = 1e-3 * (i as f64 + 0.5);
+                a.qd[i] = -1e-3 * i as f64;
+            }
+            (a.q[n - 1], a.qd[n - 1]) = (1e-200, 0.0);
+            let mut b = a.clone();
+            let (mut f0a, mut f1a) = (vec![0.5; n], vec![-0.25; n]);
+            (f0a[n - 1], f1a[n - 1]) = (0.0, 0.0);
+            let (mut f0b, mut f1b) = (f0a.clone(), f1a.clone());
+            // Start mid-way between two flushes.
+            for _ in 0..100 {
+                one.count_step(&mut a);
+                run.count_step(&mut b);
+            }
+            for &t in &accel {
+                std::mem::swap(&mut f0a, &mut f1a);
+                one.step_turning(&mut a, &f0a, &mut f1a, &ro, t);
+            }
+            run.step_turning_run(&mut b, &mut f0b, &mut f1b, &ro, &accel);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.q), bits(&b.q), "n = {n}");
+            assert_eq!(bits(&a.qd), bits(&b.qd), "n = {n}");
+            assert_eq!(
+                (bits(&f0a), bits(&f1a)),
+                (bits(&f0b), bits(&f1b)),
+                "n = {n}"
+            );
+            assert_eq!(one.since_flush, run.since_flush);
+            assert_eq!(a.q[n - 1], 0.0, "flushed");
+            assert!(a.q[..n - 1].iter().all(|&x| x != 0.0));
+        }
+    }
+
     /// The AVX build of a step gives the same bits as the generic one, and both are
     /// [`StepCoeffs::apply`] mode by mode (any mode count, remainders included).
     #[test]
@@ -473,7 +626,16 @@ mod tests {
                 );
             }
             // The fused turning-frame step: the same as the forcing written first.
-            let ro: Vec<f64> = (0..n).map(|i| 0.3 / (i as f64 + 1.0)).collect();
+            // The last mode unforced and tiny: a flush sets it to zero.
+            let ro: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i + 1 < n {
+                        0.3 / (i as f64 + 1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
             let theta_dd = -412.5;
             let f_turn: Vec<f64> = ro.iter().map(|r| -(theta_dd * r)).collect();
             let (mut qe, mut ve) = (q0.clone(), v0.clone());

@@ -1216,13 +1216,38 @@ impl WhiskerSim {
         let dt = self.params.dt;
         let mut flags = 0;
         let mut done = 0;
-        for tick in ticks {
-            let (t0, t1) = (tick.t0, tick.t1);
-            if !(tick.smooth
-                && clear_until > t1
-                && self.f_valid
-                && (t1 - t0 - dt).abs() <= 1e-9 * dt)
-            {
+        let whole = |tick: &Tick| {
+            tick.smooth && clear_until > tick.t1 && (tick.t1 - tick.t0 - dt).abs() <= 1e-9 * dt
+        };
+        if turning_only && self.f_valid {
+            // Free with the base at rest: the run's steps in one kernel, one θ̈ per step (what
+            // the loop below does step by step; no drift, no second contact when free).
+            let run = ticks.iter().take_while(|t| whole(t)).count();
+            if let Some(last) = ticks[..run].last() {
+                let mut accel = [0.0; 64];
+                for chunk in ticks[..run].chunks(accel.len()) {
+                    for (a, t) in accel.iter_mut().zip(chunk) {
+                        *a = t.drive_end.accel;
+                    }
+                    self.propagator.step_turning_run(
+                        &mut self.state,
+                        &mut self.f0,
+                        &mut self.f1,
+                        &self.proj.rotation,
+                        &accel[..chunk.len()],
+                    );
+                }
+                self.base_cache.set(None);
+                self.drive_end = (last.t1, last.drive_end);
+                self.t_now = last.t1;
+                flags = self.flags;
+                self.flags &= !flag::TRANSIENT;
+                done = run;
+            }
+        }
+        for tick in &ticks[done..] {
+            let t1 = tick.t1;
+            if !(whole(tick) && self.f_valid) {
                 break;
             }
             // As `advance`, but for what no whole step reads, set once after the run: the
