@@ -262,6 +262,65 @@ impl Propagator {
         }
     }
 
+    /// [`Self::step_contact`] over consecutive whole steps, one `accel` (θ̈ and the contact's
+    /// displacement and slope accelerations) per step: as [`Self::step_turning_run`], the same
+    /// operations in the same order as that many single steps. No allocation.
+    pub fn step_contact_run(
+        &mut self,
+        state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
+        shapes: [&[f64]; 3],
+        accel: &[[f64; 3]],
+    ) {
+        let n = self.n;
+        let mut done = 0;
+        while done < accel.len() {
+            let until_flush = (propagator::FLUSH_EVERY
+                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
+                as usize;
+            let part = &accel[done..(done + until_flush).min(accel.len())];
+            let fixed = (
+                <&[f64; 64]>::try_from(&self.rows[..]),
+                <&mut [f64; 8]>::try_from(&mut state.q[..n]),
+                <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
+                <&mut [f64; 8]>::try_from(&mut f0[..n]),
+                <&mut [f64; 8]>::try_from(&mut f1[..n]),
+                <&[f64; 8]>::try_from(&shapes[0][..n]),
+                <&[f64; 8]>::try_from(&shapes[1][..n]),
+                <&[f64; 8]>::try_from(&shapes[2][..n]),
+            );
+            match fixed {
+                #[cfg(target_arch = "x86_64")]
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) if self.avx => {
+                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                    unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
+                }
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) => {
+                    contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
+                }
+                _ => {
+                    for &a in part {
+                        f0[..n].copy_from_slice(&f1[..n]);
+                        step_contact_rows(
+                            &self.rows,
+                            &mut state.q[..n],
+                            &mut state.qd[..n],
+                            &f0[..n],
+                            &mut f1[..n],
+                            [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]],
+                            a,
+                        );
+                    }
+                }
+            }
+            for _ in part {
+                self.count_step(state);
+            }
+            done += part.len();
+        }
+    }
+
     /// [`Self::step`] with the forcing at the step's end of a base at rest in contact computed
     /// here: `f1_i = −(θ̈·r_i + d̈·φd_i + ä·φa_i)` (`shapes` = the projections of the base
     /// rotation and of the contact's unit displacement and slope; `accel` = θ̈ [rad/s²] and the
@@ -430,6 +489,42 @@ unsafe fn turning_run_avx(
     turning_run(rows, q, qd, f0, f1, ro, theta_dd)
 }
 
+/// Whole steps of eight modes of a base at rest in contact, one acceleration triple per step,
+/// `f1` moving to `f0` before each (see [`Propagator::step_contact_run`]).
+#[inline(always)]
+fn contact_run(
+    rows: &[f64; 64],
+    q: &mut [f64; 8],
+    qd: &mut [f64; 8],
+    f0: &mut [f64; 8],
+    f1: &mut [f64; 8],
+    [ro, di, sl]: [&[f64; 8]; 3],
+    accel: &[[f64; 3]],
+) {
+    for &[theta_dd, ddd, add] in accel {
+        *f0 = *f1;
+        for i in 0..8 {
+            f1[i] = -(theta_dd * ro[i] + ddd * di[i] + add * sl[i]);
+        }
+        step_rows_fixed(rows, q, qd, f0, f1);
+    }
+}
+
+/// [`contact_run`] compiled for AVX (as [`step_rows_avx`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn contact_run_avx(
+    rows: &[f64; 64],
+    q: &mut [f64; 8],
+    qd: &mut [f64; 8],
+    f0: &mut [f64; 8],
+    f1: &mut [f64; 8],
+    shapes: [&[f64; 8]; 3],
+    accel: &[[f64; 3]],
+) {
+    contact_run(rows, q, qd, f0, f1, shapes, accel)
+}
+
 /// The forcing of a base at rest in contact into `f1`, then [`step_rows`].
 #[inline(always)]
 fn step_contact_rows(
@@ -595,6 +690,53 @@ mod tests {
             assert_eq!(one.since_flush, run.since_flush);
             assert_eq!(a.q[n - 1], 0.0, "flushed");
             assert!(a.q[..n - 1].iter().all(|&x| x != 0.0));
+        }
+    }
+
+    /// The same for the contact kernel's runs.
+    #[test]
+    fn a_contact_run_is_its_single_steps() {
+        for (n, avx) in [(8usize, true), (8, false), (6, true)] {
+            let mut basis = ModeBasis::with_capacity(TipCondition::Clamped, n);
+            basis.kappa = (0..n).map(|i| 5.5 + 12.0 * (i * i) as f64).collect();
+            let mut one = Propagator::new();
+            one.prepare(&basis, 2e-3, 0.1, 5e-5);
+            one.avx &= avx;
+            let mut run = one.clone();
+            let shape = |k: f64| (0..n).map(|i| k / (i as f64 + 1.5)).collect::<Vec<f64>>();
+            let (ro, di, sl) = (shape(0.3), shape(-1.1), shape(0.7));
+            let accel: Vec<[f64; 3]> = (0..600)
+                .map(|k| {
+                    let x = k as f64 * 0.01;
+                    [80.0 * x.cos(), 3e3 * x.sin(), -2e3 * (1.0 + x)]
+                })
+                .collect();
+            let mut a = ModalState::zeros(n);
+            for i in 0..n {
+                a.q[i] = 1e-3 * (i as f64 + 0.5);
+                a.qd[i] = -1e-3 * i as f64;
+            }
+            let mut b = a.clone();
+            let (mut f0a, mut f1a) = (vec![0.5; n], vec![-0.25; n]);
+            let (mut f0b, mut f1b) = (f0a.clone(), f1a.clone());
+            for _ in 0..100 {
+                one.count_step(&mut a);
+                run.count_step(&mut b);
+            }
+            for &acc in &accel {
+                std::mem::swap(&mut f0a, &mut f1a);
+                one.step_contact(&mut a, &f0a, &mut f1a, [&ro, &di, &sl], acc);
+            }
+            run.step_contact_run(&mut b, &mut f0b, &mut f1b, [&ro, &di, &sl], &accel);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.q), bits(&b.q), "n = {n}");
+            assert_eq!(bits(&a.qd), bits(&b.qd), "n = {n}");
+            assert_eq!(
+                (bits(&f0a), bits(&f1a)),
+                (bits(&f0b), bits(&f1b)),
+                "n = {n}"
+            );
+            assert_eq!(one.since_flush, run.since_flush);
         }
     }
 

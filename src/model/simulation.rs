@@ -1245,6 +1245,13 @@ impl WhiskerSim {
                 done = run;
             }
         }
+        if !turning_only
+            && matches!(self.phase, Phase::Contact(_))
+            && scene.base.linear == [0.0, 0.0]
+            && scene.base.angular == 0.0
+        {
+            done = self.contact_runs(scene, ticks, &whole, drifts, second, &mut flags);
+        }
         for tick in &ticks[done..] {
             let t1 = tick.t1;
             if !(whole(tick) && self.f_valid) {
@@ -1272,6 +1279,78 @@ impl WhiskerSim {
             self.drive_start = (last.t0, last.drive_start);
         }
         (done, flags)
+    }
+
+    /// [`Self::whole_steps_quiet`] in contact with the base at rest: the leading whole steps
+    /// whose forcing the fused contact kernel takes, in runs of one kernel each, a run ending
+    /// at the step after which the basis drifts (the drift is taken there, as after a single
+    /// step). Per step the same accelerations as `forcing_accels` and the same drift check as
+    /// `maybe_drift`, from the same cubics. Returns how many ticks it advanced.
+    fn contact_runs(
+        &mut self,
+        scene: &Scene,
+        ticks: &[Tick],
+        whole: &impl Fn(&Tick) -> bool,
+        drifts: bool,
+        second: u32,
+        flags: &mut u32,
+    ) -> usize {
+        const RUN: usize = 64;
+        let mut done = 0;
+        let mut accel = [[0.0; 3]; RUN];
+        loop {
+            let Some(c) = self.step_cubics().copied() else {
+                return done;
+            };
+            let clamped = self.basis.condition == TipCondition::Clamped;
+            let [m1_d, m1_a] = self.proj.m1;
+            let (eps_basis, tol) = (self.basis.eps, self.params.drift_tolerance);
+            let drift_here = drifts && self.basis.condition != TipCondition::Free;
+            let (mut k, mut drift_after) = (0, false);
+            for tick in ticks[done..].iter().take(RUN) {
+                if !(whole(tick) && self.f_valid) {
+                    break;
+                }
+                let t1 = tick.t1;
+                let dd_m0 = c.m0.second(t1);
+                let ar = if clamped { c.a.second(t1) } else { 0.0 };
+                let ddd = (dd_m0 - ar * m1_a) / m1_d;
+                if !(ddd != 0.0 || ar != 0.0) {
+                    // Not the fused kernel's case: left to the step-by-step loop.
+                    break;
+                }
+                accel[k] = [tick.drive_end.accel, ddd, ar];
+                k += 1;
+                if drift_here && (1.0 - c.sigma.value(t1) - eps_basis).abs() > tol {
+                    drift_after = true;
+                    break;
+                }
+            }
+            let Some(last) = ticks[done..done + k].last() else {
+                return done;
+            };
+            let p = &self.proj;
+            self.propagator.step_contact_run(
+                &mut self.state,
+                &mut self.f0,
+                &mut self.f1,
+                [&p.rotation, &p.disp, &p.slope],
+                &accel[..k],
+            );
+            self.base_cache.set(None);
+            self.drive_end = (last.t1, last.drive_end);
+            self.t_now = last.t1;
+            if drift_after {
+                self.maybe_drift_after_step(scene, last.t1);
+            }
+            self.flags |= second;
+            *flags |= self.flags;
+            self.flags &= !flag::TRANSIENT;
+            done += k;
+            if !(drift_after || k == RUN) {
+                return done;
+            }
+        }
     }
 
     fn advance(&mut self, scene: &Scene, tick: &Tick) {
