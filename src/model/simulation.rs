@@ -2427,12 +2427,27 @@ enum Action {
 fn copy_basis(src: &ModeBasis, dst: &mut ModeBasis) {
     dst.condition = src.condition;
     dst.eps = src.eps;
-    dst.kappa.clear();
-    dst.kappa.extend_from_slice(&src.kappa);
-    dst.at_eps.clear();
-    dst.at_eps.extend_from_slice(&src.at_eps);
-    dst.at_base.clear();
-    dst.at_base.extend_from_slice(&src.at_base);
+    copy_vec(&mut dst.kappa, &src.kappa);
+    copy_vec(&mut dst.at_eps, &src.at_eps);
+    copy_vec(&mut dst.at_base, &src.at_base);
+}
+
+/// `dst = src` within `dst`'s capacity; eight values (the default mode count) copied as a
+/// fixed-size block rather than through a `memcpy` call (a drift copies nine such vectors).
+#[inline]
+pub(crate) fn copy_vec<T: Copy>(dst: &mut Vec<T>, src: &[T]) {
+    if dst.len() == src.len() {
+        match (
+            <&mut [T; 8]>::try_from(&mut dst[..]),
+            <&[T; 8]>::try_from(src),
+        ) {
+            (Ok(d), Ok(s)) => *d = *s,
+            _ => dst.copy_from_slice(src),
+        }
+    } else {
+        dst.clear();
+        dst.extend_from_slice(src);
+    }
 }
 
 /// A surface moved by `v` (reduced).

@@ -75,8 +75,7 @@ impl ShapeProjections {
             (&mut self.disp, &src.disp),
             (&mut self.slope, &src.slope),
         ] {
-            d.clear();
-            d.extend_from_slice(s);
+            super::copy_vec(d, s);
         }
         self.phi_d = src.phi_d;
         self.phi_a = src.phi_a;
