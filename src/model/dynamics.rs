@@ -215,16 +215,10 @@ impl Propagator {
         rotation: &[f64],
         theta_dd: &[f64],
     ) {
-        let n = self.n;
-        let mut done = 0;
-        while done < theta_dd.len() {
-            // Up to the next flush of tiny amplitudes, which falls between the same steps.
-            let until_flush = (propagator::FLUSH_EVERY
-                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
-                as usize;
-            let part = &theta_dd[done..(done + until_flush).min(theta_dd.len())];
+        self.in_flush_parts(state, theta_dd, |p, state, part| {
+            let n = p.n;
             let fixed = (
-                <&[f64; 64]>::try_from(&self.rows[..]),
+                <&[f64; 64]>::try_from(&p.rows[..]),
                 <&mut [f64; 8]>::try_from(&mut state.q[..n]),
                 <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
                 <&mut [f64; 8]>::try_from(&mut f0[..n]),
@@ -233,7 +227,7 @@ impl Propagator {
             );
             match fixed {
                 #[cfg(target_arch = "x86_64")]
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) if self.avx => {
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) if p.avx => {
                     // SAFETY: the CPU supports AVX (detected when the propagator was made).
                     unsafe { turning_run_avx(rows, q, qd, f0, f1, ro, part) };
                 }
@@ -244,7 +238,7 @@ impl Propagator {
                     for &a in part {
                         f0[..n].copy_from_slice(&f1[..n]);
                         step_turning_rows(
-                            &self.rows,
+                            &p.rows,
                             &mut state.q[..n],
                             &mut state.qd[..n],
                             &f0[..n],
@@ -255,11 +249,7 @@ impl Propagator {
                     }
                 }
             }
-            for _ in part {
-                self.count_step(state);
-            }
-            done += part.len();
-        }
+        });
     }
 
     /// [`Self::step_contact`] over consecutive whole steps, one `accel` (θ̈ and the contact's
@@ -273,15 +263,10 @@ impl Propagator {
         shapes: [&[f64]; 3],
         accel: &[[f64; 3]],
     ) {
-        let n = self.n;
-        let mut done = 0;
-        while done < accel.len() {
-            let until_flush = (propagator::FLUSH_EVERY
-                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
-                as usize;
-            let part = &accel[done..(done + until_flush).min(accel.len())];
+        self.in_flush_parts(state, accel, |p, state, part| {
+            let n = p.n;
             let fixed = (
-                <&[f64; 64]>::try_from(&self.rows[..]),
+                <&[f64; 64]>::try_from(&p.rows[..]),
                 <&mut [f64; 8]>::try_from(&mut state.q[..n]),
                 <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
                 <&mut [f64; 8]>::try_from(&mut f0[..n]),
@@ -292,7 +277,7 @@ impl Propagator {
             );
             match fixed {
                 #[cfg(target_arch = "x86_64")]
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) if self.avx => {
+                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) if p.avx => {
                     // SAFETY: the CPU supports AVX (detected when the propagator was made).
                     unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
                 }
@@ -303,7 +288,7 @@ impl Propagator {
                     for &a in part {
                         f0[..n].copy_from_slice(&f1[..n]);
                         step_contact_rows(
-                            &self.rows,
+                            &p.rows,
                             &mut state.q[..n],
                             &mut state.qd[..n],
                             &f0[..n],
@@ -314,6 +299,26 @@ impl Propagator {
                     }
                 }
             }
+        });
+    }
+
+    /// Calls `take(self, state, part)` on consecutive parts of `steps` (one entry per step)
+    /// that end where the flush of tiny amplitudes falls, counting the steps after each part
+    /// (and flushing) as that many single steps would.
+    #[inline(always)]
+    fn in_flush_parts<T>(
+        &mut self,
+        state: &mut ModalState,
+        steps: &[T],
+        mut take: impl FnMut(&Self, &mut ModalState, &[T]),
+    ) {
+        let mut done = 0;
+        while done < steps.len() {
+            let until_flush = (propagator::FLUSH_EVERY
+                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
+                as usize;
+            let part = &steps[done..(done + until_flush).min(steps.len())];
+            take(self, state, part);
             for _ in part {
                 self.count_step(state);
             }
