@@ -466,10 +466,16 @@ impl BaseMotion {
         }
     }
 
+    /// Whether the base does not move (no twist).
+    #[inline]
+    pub fn is_still(&self) -> bool {
+        self.linear == [0.0, 0.0] && self.angular == 0.0
+    }
+
     /// Motion of the point with base-frame offset `offset` [m] at time `t` (exact for a constant
     /// twist: the base moves on a circle or a line).
     pub fn point(&self, offset: [f64; 2], t: f64) -> PointMotion {
-        if self.linear == [0.0, 0.0] && self.angular == 0.0 {
+        if self.is_still() {
             let (s, c) = self.heading.sin_cos();
             return PointMotion {
                 position: [

@@ -770,7 +770,7 @@ impl WhiskerSim {
                 return b;
             }
         }
-        let p = if scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0 {
+        let p = if scene.base.is_still() {
             // A base at rest: the whisker's base point is fixed (cached with its pose).
             match self.static_base.get() {
                 Some((pose, pos)) if pose == (scene.base.position, scene.base.heading) => {
@@ -1210,9 +1210,7 @@ impl WhiskerSim {
             0
         };
         // The drive at each step's end is set below, before the step (it is the tick's).
-        let turning_only = matches!(self.phase, Phase::Free { .. })
-            && scene.base.linear == [0.0, 0.0]
-            && scene.base.angular == 0.0;
+        let turning_only = matches!(self.phase, Phase::Free { .. }) && scene.base.is_still();
         let dt = self.params.dt;
         let mut flags = 0;
         let mut done = 0;
@@ -1245,11 +1243,7 @@ impl WhiskerSim {
                 done = run;
             }
         }
-        if !turning_only
-            && matches!(self.phase, Phase::Contact(_))
-            && scene.base.linear == [0.0, 0.0]
-            && scene.base.angular == 0.0
-        {
+        if !turning_only && matches!(self.phase, Phase::Contact(_)) && scene.base.is_still() {
             done = self.contact_runs(scene, ticks, &whole, drifts, second, &mut flags);
         }
         for tick in &ticks[done..] {
@@ -1432,8 +1426,7 @@ impl WhiskerSim {
             return false;
         }
         let turning_only = matches!(self.phase, Phase::Free { .. })
-            && scene.base.linear == [0.0, 0.0]
-            && scene.base.angular == 0.0
+            && scene.base.is_still()
             && t1 == self.drive_end.0;
         self.whole_step_body(scene, t1, turning_only);
         if knot_at_end {
@@ -1539,7 +1532,7 @@ impl WhiskerSim {
     /// quasi-static displacement and slope (reduced, per s²).
     #[inline(always)]
     fn forcing_accels(&mut self, scene: &Scene, t: f64) -> (f64, [f64; 3]) {
-        let at_rest = scene.base.linear == [0.0, 0.0] && scene.base.angular == 0.0;
+        let at_rest = scene.base.is_still();
         let (a_perp, theta_dd) = if at_rest && t == self.drive_end.0 {
             // A base at rest, at the step's end: the drive's acceleration alone (what the
             // base state would give), without composing the base state.
