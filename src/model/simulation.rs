@@ -576,10 +576,6 @@ pub struct WhiskerSim {
     node_rows: [NodeRows; 2],
     /// The basis changes it met, with what they derive from the two bases alone.
     basis_changes: BasisChanges,
-    /// Whether the current step fills a sample: then the whole interpolant at its end is
-    /// computed once and shared (cached) by the forcing, the drift check and the sample;
-    /// otherwise they evaluate only the quantities they need. Same values either way.
-    sampled: bool,
     state: ModalState,
     scratch: ModalState,
     overlap: Vec<f64>,
@@ -658,7 +654,6 @@ impl WhiskerSim {
             node_rows: [&bank.pinned_ladder, &bank.clamped_ladder]
                 .map(|l| NodeRows::new(l.nodes(), 8 * l.modes())),
             basis_changes: BasisChanges::new(params.recall_basis_changes, n),
-            sampled: false,
             state: ModalState::zeros(n),
             scratch: ModalState::zeros(n),
             overlap: vec![0.0; n * n],
@@ -1170,7 +1165,6 @@ impl WhiskerSim {
     /// Advances the whisker over `[t0, t1]` (one physics step) and writes the base signals at
     /// `t1` into `out`. No allocation.
     pub fn step(&mut self, scene: &Scene, tick: &Tick, out: &mut WhiskerSample) {
-        self.sampled = true;
         self.advance(scene, tick);
         self.sample(scene, tick.t1, out);
     }
@@ -1178,7 +1172,6 @@ impl WhiskerSim {
     /// [`Self::step`] without the sample, for the ticks between two published ones: returns
     /// the step's events and flags, as the sample would carry them.
     pub fn step_quiet(&mut self, scene: &Scene, tick: &Tick) -> (u32, u32) {
-        self.sampled = false;
         self.advance(scene, tick);
         if self.second && matches!(self.phase, Phase::Contact(_)) {
             self.flags |= flag::SECOND_CONTACT;
@@ -1253,7 +1246,7 @@ impl WhiskerSim {
             }
             // As `advance`, but for what no whole step reads, set once after the run: the
             // drive at the step's start (a whole step evaluates at t1 only, and an earlier
-            // step's start time never equals it), the events (none) and `sampled`.
+            // step's start time never equals it) and the events (none).
             self.base_cache.set(None);
             self.drive_end = (t1, tick.drive_end);
             self.whole_step_body(scene, t1, turning_only);
@@ -1268,7 +1261,6 @@ impl WhiskerSim {
             done += 1;
         }
         if let Some(last) = ticks[..done].last() {
-            self.sampled = false;
             self.events = 0;
             self.drive_start = (last.t0, last.drive_start);
         }
