@@ -553,6 +553,9 @@ enum Phase {
     Contact(ContactState),
 }
 
+/// Most steps in one kernel call of [`WhiskerSim::contact_runs`].
+const CONTACT_RUN: usize = 64;
+
 /// One whisker's simulation state.
 #[derive(Debug, Clone)]
 pub struct WhiskerSim {
@@ -602,6 +605,9 @@ pub struct WhiskerSim {
     drive_start: (f64, DriveState),
     /// Base point of a base at rest, with the pose it was computed for.
     static_base: std::cell::Cell<Option<StaticBase>>,
+    /// Scratch of [`Self::contact_runs`]: per step of a run, the accelerations its kernel
+    /// reads (a field, not a local: not zeroed again at every run).
+    run_accel: [[f64; 3]; CONTACT_RUN],
     /// The last interpolation of the track, keyed by (t, t_a, t_b).
     interp_cache: std::cell::Cell<Option<InterpCache>>,
     /// The cubics of the current stretch, keyed by (t_a, t_b); cleared with `interp_cache`.
@@ -676,6 +682,7 @@ impl WhiskerSim {
             drive_end: (f64::NAN, DriveState::default()),
             drive_start: (f64::NAN, DriveState::default()),
             static_base: std::cell::Cell::new(None),
+            run_accel: [[0.0; 3]; CONTACT_RUN],
             interp_cache: std::cell::Cell::new(None),
             cubics: None,
             released: None,
@@ -1281,9 +1288,7 @@ impl WhiskerSim {
         second: u32,
         flags: &mut u32,
     ) -> usize {
-        const RUN: usize = 64;
         let mut done = 0;
-        let mut accel = [[0.0; 3]; RUN];
         loop {
             let Some(c) = self.step_cubics().copied() else {
                 return done;
@@ -1293,7 +1298,7 @@ impl WhiskerSim {
             let (eps_basis, tol) = (self.basis.eps, self.params.drift_tolerance);
             let drift_here = drifts && self.basis.condition != TipCondition::Free;
             let (mut k, mut drift_after) = (0, false);
-            for tick in ticks[done..].iter().take(RUN) {
+            for tick in ticks[done..].iter().take(CONTACT_RUN) {
                 if !(whole(tick) && self.f_valid) {
                     break;
                 }
@@ -1305,7 +1310,7 @@ impl WhiskerSim {
                     // Not the fused kernel's case: left to the step-by-step loop.
                     break;
                 }
-                accel[k] = [tick.drive_end.accel, ddd, ar];
+                self.run_accel[k] = [tick.drive_end.accel, ddd, ar];
                 k += 1;
                 if drift_here && (1.0 - c.sigma.value(t1) - eps_basis).abs() > tol {
                     drift_after = true;
@@ -1321,7 +1326,7 @@ impl WhiskerSim {
                 &mut self.f0,
                 &mut self.f1,
                 [&p.rotation, &p.disp, &p.slope],
-                &accel[..k],
+                &self.run_accel[..k],
             );
             self.base_cache.set(None);
             self.drive_end = (last.t1, last.drive_end);
@@ -1333,7 +1338,7 @@ impl WhiskerSim {
             *flags |= self.flags;
             self.flags &= !flag::TRANSIENT;
             done += k;
-            if !(drift_after || k == RUN) {
+            if !(drift_after || k == CONTACT_RUN) {
                 return done;
             }
         }

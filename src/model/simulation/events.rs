@@ -10,12 +10,16 @@ impl WhiskerSim {
         let mut g = [f64::INFINITY; NE];
         let o = &scene.obstacles[st.obstacle];
         g[EV_NORMAL] = k.sol.normal;
-        let psi = k.sol.end.y[2];
-        let tc = [psi.cos(), psi.sin()];
+        // The tangent at the contact, for the features whose events read it (not a face's).
+        let tangent = || {
+            let psi = k.sol.end.y[2];
+            [psi.cos(), psi.sin()]
+        };
         let rc = [k.sol.end.y[0] * self.l, k.sol.end.y[1] * self.l];
         match st.feature {
             Feature::Vertex(v) => {
                 g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
+                let tc = tangent();
                 let nf = o.faces();
                 // The whisker beyond the corner comes to lie along an adjacent face when it points
                 // along that face (away from the corner) and its normal component vanishes.
@@ -39,6 +43,7 @@ impl WhiskerSim {
                 if matches!(st.feature, Feature::Face(_)) {
                     g[EV_TIP] = self.sigma_tip - k.sol.x.sigma;
                 } else {
+                    let tc = tangent();
                     g[EV_FLATTEN] = -(tc[0] * n[0] + tc[1] * n[1]);
                 }
             }
@@ -50,6 +55,7 @@ impl WhiskerSim {
                     let c = add(*center, o.offset(k.t));
                     let r = [rc[0] - c[0], rc[1] - c[1]];
                     let len = r[0].hypot(r[1]);
+                    let tc = tangent();
                     g[EV_FLATTEN] = -(tc[0] * r[0] + tc[1] * r[1]) / len;
                 }
             }
