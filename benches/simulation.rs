@@ -134,16 +134,16 @@ fn bench_phase(
 fn phases(c: &mut Criterion) {
     let at_rest = BaseMotion::at_rest([0.0, 0.0], 0.0);
     // Free: whisking at 8 Hz in air.
-    let air = Scene {
-        obstacles: vec![],
-        drive: Drive::Sinusoid {
+    let air = Scene::new(
+        vec![],
+        Drive::Sinusoid {
             frequency_hz: 8.0,
             amplitude: 30f64.to_radians(),
             offset: 0.0,
             phase: 0.0,
         },
-        base: at_rest,
-    };
+        at_rest,
+    );
     bench_phase(
         c,
         "whisker_step/free",
@@ -163,13 +163,13 @@ fn phases(c: &mut Criterion) {
         Stepping::EverySample,
     );
     // Rolling: turning at 100°/s against a pole.
-    let pole = Scene {
-        obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
-        drive: Drive::Constant {
+    let pole = Scene::new(
+        vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+        Drive::Constant {
             rate: 100f64.to_radians(),
         },
-        base: at_rest,
-    };
+        at_rest,
+    );
     bench_phase(
         c,
         "whisker_step/rolling",
@@ -180,13 +180,13 @@ fn phases(c: &mut Criterion) {
         Stepping::Engine,
     );
     // Sliding: turning at 100°/s with the tip region along a wall.
-    let wall = Scene {
-        obstacles: vec![Obstacle::wall([0.0, 22e-3], [0.0, -1.0], 0.3).unwrap()],
-        drive: Drive::Constant {
+    let wall = Scene::new(
+        vec![Obstacle::wall([0.0, 22e-3], [0.0, -1.0], 0.3).unwrap()],
+        Drive::Constant {
             rate: 100f64.to_radians(),
         },
-        base: at_rest,
-    };
+        at_rest,
+    );
     bench_phase(
         c,
         "whisker_step/sliding",

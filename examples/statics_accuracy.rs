@@ -69,40 +69,40 @@ fn main() {
     let scenes = [
         (
             "pole, 100°/s",
-            Scene {
-                obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
-                drive: Drive::Constant {
+            Scene::new(
+                vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+                Drive::Constant {
                     rate: 100f64.to_radians(),
                 },
-                base: at_rest,
-            },
+                at_rest,
+            ),
             75.0,
             6000,
         ),
         (
             "pole, 8 Hz whisking",
-            Scene {
-                obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
-                drive: Drive::Sinusoid {
+            Scene::new(
+                vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+                Drive::Sinusoid {
                     frequency_hz: 8.0,
                     amplitude: 30f64.to_radians(),
                     offset: 0.0,
                     phase: -std::f64::consts::FRAC_PI_2,
                 },
-                base: at_rest,
-            },
+                at_rest,
+            ),
             60.0,
             2400,
         ),
         (
             "wall, 100°/s",
-            Scene {
-                obstacles: vec![Obstacle::wall([0.0, 22e-3], [0.0, -1.0], 0.3).unwrap()],
-                drive: Drive::Constant {
+            Scene::new(
+                vec![Obstacle::wall([0.0, 22e-3], [0.0, -1.0], 0.3).unwrap()],
+                Drive::Constant {
                     rate: 100f64.to_radians(),
                 },
-                base: at_rest,
-            },
+                at_rest,
+            ),
             48.0,
             6000,
         ),

@@ -310,11 +310,7 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         n => n,
     };
     Ok(Built {
-        scene: Scene {
-            obstacles,
-            drive,
-            base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-        },
+        scene: Scene::new(obstacles, drive, BaseMotion::at_rest([0.0, 0.0], 0.0)),
         whiskers,
         params,
         physics_rate_hz: sim.physics_rate_hz,

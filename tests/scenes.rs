@@ -193,11 +193,7 @@ fn a_drive_kink_on_the_step_grid_is_not_lost() {
         let drive = Drive::Trajectory(
             Trajectory::new(vec![0.0, kink, 0.05], vec![0.0, 0.0, rate * (0.05 - kink)]).unwrap(),
         );
-        let scene = Scene {
-            obstacles: vec![],
-            drive,
-            base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-        };
+        let scene = Scene::new(vec![], drive, BaseMotion::at_rest([0.0, 0.0], 0.0));
         let setup = WhiskerSetup {
             name: "C1".into(),
             whisker,

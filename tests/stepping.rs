@@ -59,19 +59,19 @@ fn bits(s: &WhiskerSample) -> Vec<u64> {
 
 /// Whisking onto a pole and then a wall: free flight, rolling, sliding, detachment.
 fn scene() -> Scene {
-    Scene {
-        obstacles: vec![
+    Scene::new(
+        vec![
             Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap(),
             Obstacle::wall([0.0, 25e-3], [0.0, -1.0], 0.3).unwrap(),
         ],
-        drive: Drive::Sinusoid {
+        Drive::Sinusoid {
             frequency_hz: 8.0,
             amplitude: 30f64.to_radians(),
             offset: 0.0,
             phase: -std::f64::consts::FRAC_PI_2,
         },
-        base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-    }
+        BaseMotion::at_rest([0.0, 0.0], 0.0),
+    )
 }
 
 #[test]

@@ -80,11 +80,11 @@ fn a_vertex_hit_at_eps_0_2_reproduces_the_physics_cores_shock() {
         0.8 * w.cone_length_m() * u[0],
         0.8 * w.cone_length_m() * u[1],
     ];
-    let scene = Scene {
-        obstacles: vec![apex_toward(p, u)],
-        drive: Drive::Constant { rate: gamma },
-        base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-    };
+    let scene = Scene::new(
+        vec![apex_toward(p, u)],
+        Drive::Constant { rate: gamma },
+        BaseMotion::at_rest([0.0, 0.0], 0.0),
+    );
     let params = SimParams {
         modes: 16,
         ..Default::default()
@@ -161,11 +161,11 @@ fn a_bar_moving_into_a_resting_whisker_launches_the_same_wave() {
     let mut bar = apex_toward(p, [1.0, 0.0]);
     bar.velocity = [0.0, -v_bar];
     let t_hit = 0.6e-3 / v_bar;
-    let scene = Scene {
-        obstacles: vec![bar],
-        drive: Drive::Constant { rate: 0.0 },
-        base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-    };
+    let scene = Scene::new(
+        vec![bar],
+        Drive::Constant { rate: 0.0 },
+        BaseMotion::at_rest([0.0, 0.0], 0.0),
+    );
     let params = SimParams {
         modes: 16,
         ..Default::default()
@@ -514,16 +514,16 @@ fn adaptive_statics_knots_match_a_solve_at_every_step() {
     };
     // Whisking at 8 Hz onto a pole with friction: the contact rolls, sticks at the turn of the
     // whisk and slides back.
-    let scene = Scene {
-        obstacles: vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
-        drive: Drive::Sinusoid {
+    let scene = Scene::new(
+        vec![Obstacle::circle([3.5e-3, 22e-3], 0.5e-3, 0.4).unwrap()],
+        Drive::Sinusoid {
             frequency_hz: 8.0,
             amplitude: 30f64.to_radians(),
             offset: 0.0,
             phase: -std::f64::consts::FRAC_PI_2,
         },
-        base: BaseMotion::at_rest([0.0, 0.0], 0.0),
-    };
+        BaseMotion::at_rest([0.0, 0.0], 0.0),
+    );
     let every = SimParams {
         statics_interval: 1,
         ..SimParams::default()

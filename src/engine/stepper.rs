@@ -11,6 +11,7 @@ use crate::engine::command::{Command, Refusal, Validator};
 use crate::engine::pool::Pool;
 use crate::model::drive::{BaseMotion, Setpoint};
 use crate::model::modes::ModeError;
+use crate::model::simulation::drive_grid::DriveGrid;
 use crate::model::simulation::{ModeBank, Scene, Tick, WhiskerSample, WhiskerSim};
 use crate::scenario::Built;
 
@@ -107,18 +108,20 @@ impl Stepper {
     pub fn with_lanes(built: &Built, bank: Arc<ModeBank>, lanes: usize) -> std::io::Result<Self> {
         let n = built.whiskers.len();
         let lanes = lanes.clamp(1, n.max(1));
+        let mut scene = built.scene.clone();
+        scene.drive_grid = DriveGrid::new(built.params.dt);
         let mirror = built
             .whiskers
             .iter()
             .any(|w| w.mirrored)
-            .then(|| built.scene.mirrored());
+            .then(|| scene.mirrored());
         Ok(Self {
             sims: built
                 .whiskers
                 .iter()
                 .map(|w| WhiskerSim::new(w.clone(), built.params, bank.clone()))
                 .collect(),
-            scene: built.scene.clone(),
+            scene,
             mirror,
             tick: 0,
             dt: built.params.dt,
@@ -157,6 +160,14 @@ impl Stepper {
     /// batch ends on a publish tick (then [`Self::frame`] holds the new frame). No allocation.
     pub fn advance(&mut self, n: u64) -> bool {
         let n = n.clamp(1, self.ticks_to_publish());
+        // The drive at the batch's ticks and at the knots' ticks ahead of it, once for all.
+        let ahead = self.tick + n + DriveGrid::AHEAD;
+        self.scene
+            .drive_grid
+            .cover(&self.scene.drive, self.tick, ahead);
+        if let Some(m) = &mut self.mirror {
+            m.drive_grid.follow(&self.scene.drive_grid);
+        }
         self.ticks.clear();
         for k in self.tick..self.tick + n {
             let (t0, t1) = (k as f64 * self.dt, (k + 1) as f64 * self.dt);
@@ -304,6 +315,7 @@ impl Stepper {
         let old_base = self.scene.base;
         let (c, old) = self.scene.drive.commanded_at(t, self.max_rate, self.range);
         c.apply(t, sp);
+        self.scene.drive_grid.clear();
         // A drive with heap data (a trajectory) is kept, not freed here (once: at most two).
         if let Some(old) = old.filter(|_| self.retired.len() < self.retired.capacity()) {
             self.retired.push(old);
@@ -311,6 +323,7 @@ impl Stepper {
         if let Some(m) = &mut self.mirror {
             // A commanded drive holds no heap data: this clone does not allocate.
             let old = std::mem::replace(&mut m.drive, self.scene.drive.clone());
+            m.drive_grid.clear();
             if self.retired.len() < self.retired.capacity() {
                 self.retired.push(old);
             }
@@ -390,6 +403,66 @@ impl Stepper {
                 .map(|p| [p[0], -p[1]])
                 .collect(),
             _ => sim.profile(&self.scene, self.time()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Scenario;
+    use crate::scenario::{build, Origin};
+
+    /// The drive table of the scene (and of its mirror) answers what the drive answers, through
+    /// commands that replace the drive.
+    #[test]
+    fn the_drive_table_follows_every_drive_change() {
+        let text = "[simulation]\nphysics_rate_hz = 20000\npublish_rate_hz = 1000\nmodes = 4\n\
+                    [[whiskers]]\nname = \"R\"\nlength_mm = 28.5\nbase_radius_um = 36.5\n\
+                    [[whiskers]]\nname = \"L\"\nlength_mm = 28.5\nbase_radius_um = 36.5\nside = \"left\"\n\
+                    [whisking]\nkind = \"sinusoid\"\nfrequency_hz = 8.0\namplitude_deg = 30.0\n";
+        let s = Scenario::from_toml(text, "test").unwrap();
+        let origin = Origin {
+            name: "test".into(),
+            dir: ".".into(),
+        };
+        let b = build(&s, &origin).unwrap();
+        let bank = Stepper::mode_bank(&b).unwrap();
+        let mut st = Stepper::new(&b, bank);
+        assert!(st.mirror.is_some(), "both sides: a mirrored scene");
+        let check = |st: &Stepper, when: &str| {
+            let mut answered = 0;
+            for sc in std::iter::once(&st.scene).chain(st.mirror.as_ref()) {
+                for k in st.tick..st.tick + 2 * DriveGrid::AHEAD {
+                    let t = k as f64 * st.dt;
+                    if let Some(d) = sc.drive_grid.get(t) {
+                        assert_eq!(d, sc.drive.state(t), "{when}: tick {k}");
+                        answered += 1;
+                    }
+                }
+            }
+            assert!(answered > 0, "{when}: the table is in use");
+        };
+        let commands = [
+            Command::Whisk {
+                frequency_hz: 5.0,
+                amplitude_rad: 0.3,
+            },
+            Command::Angle { angle_rad: 0.2 },
+            Command::Velocity { rate_rad_s: -1.0 },
+            Command::Twist {
+                linear_m_s: [0.01, 0.0],
+                angular_rad_s: 0.1,
+            },
+        ];
+        for c in &commands {
+            for _ in 0..3 {
+                st.advance(20);
+            }
+            check(&st, "before");
+            st.apply(c).unwrap();
+            st.advance(7);
+            check(&st, &format!("after {c:?}"));
         }
     }
 }

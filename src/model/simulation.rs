@@ -25,6 +25,7 @@
 
 mod basis_changes;
 pub mod drift;
+pub(crate) mod drive_grid;
 mod events;
 mod landing;
 mod recall;
@@ -49,6 +50,7 @@ use crate::model::statics::{
 use crate::model::whisker::Whisker;
 use basis_changes::{BasisChanges, ChangeKey};
 use drift::{DriftLadder, NodeRows, ShapeProjections};
+use drive_grid::DriveGrid;
 use track::{
     extrapolate_cubic, hermite, Interp, Knot, PastKnot, PredictorMiss, StepCubics, NQ, Q_A, Q_FX,
     Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y,
@@ -63,9 +65,22 @@ pub struct Scene {
     pub drive: Drive,
     /// The array's base pose and twist.
     pub base: BaseMotion,
+    /// The drive at grid times ahead, filled by the [`crate::engine::stepper::Stepper`] that
+    /// owns the scene (empty otherwise: the drive is evaluated at each use).
+    pub(crate) drive_grid: DriveGrid,
 }
 
 impl Scene {
+    /// A scene of these obstacles, drive and base motion.
+    pub fn new(obstacles: Vec<Obstacle>, drive: Drive, base: BaseMotion) -> Self {
+        Self {
+            obstacles,
+            drive,
+            base,
+            drive_grid: DriveGrid::default(),
+        }
+    }
+
     /// The scene mirrored across the x axis (y → −y), seen by mirrored whiskers. The drive is
     /// unchanged: it is the protraction angle, positive in each whisker's own frame.
     pub fn mirrored(&self) -> Self {
@@ -73,7 +88,16 @@ impl Scene {
             obstacles: self.obstacles.iter().map(Obstacle::mirrored).collect(),
             drive: self.drive.clone(),
             base: self.base.mirrored(),
+            drive_grid: self.drive_grid.clone(),
         }
+    }
+
+    /// The drive state at time `t` [s]: from the grid's table when `t` is in it.
+    #[inline]
+    pub fn drive_state(&self, t: f64) -> DriveState {
+        self.drive_grid
+            .get(t)
+            .unwrap_or_else(|| self.drive.state(t))
     }
 }
 
@@ -105,13 +129,13 @@ impl Tick {
         scene.drive.kinks(t0, t1, |_, _| smooth = false);
         let drive_start = match prev {
             Some(p) if p.t1 == t0 => p.drive_end,
-            _ => scene.drive.state(t0),
+            _ => scene.drive_state(t0),
         };
         Self {
             t0,
             t1,
             drive_start,
-            drive_end: scene.drive.state(t1),
+            drive_end: scene.drive_state(t1),
             smooth,
         }
     }
@@ -799,7 +823,7 @@ impl WhiskerSim {
         } else if t == self.drive_start.0 {
             self.drive_start.1
         } else {
-            scene.drive.state(t)
+            scene.drive_state(t)
         };
         let b = Self::compose(&p, &d, self.setup.rest_angle_rad);
         self.base_cache.set(Some((t, b)));
