@@ -28,6 +28,8 @@ pub mod drift;
 pub(crate) mod drive_grid;
 mod events;
 mod landing;
+#[cfg(test)]
+mod onset_tests;
 mod recall;
 pub mod track;
 mod transitions;
@@ -1773,7 +1775,7 @@ impl WhiskerSim {
             let b = self.base_state(scene, tc);
             self.rest.placed(b.position, b.angle, &mut self.world);
             let mut dmin = f64::INFINITY;
-            let mut hit = None;
+            let (mut hit, mut hit_gap) = (None, 0.0);
             for (i, o) in scene.obstacles.iter().enumerate() {
                 if !o.visible_at(self.setup.plane_height_m) {
                     continue;
@@ -1802,6 +1804,7 @@ impl WhiskerSim {
                 // `distance` is negative exactly when the whisker penetrates (for every shape).
                 if d < 0.0 {
                     hit = Some(i);
+                    hit_gap = d;
                     break;
                 }
                 dmin = dmin.min(d);
@@ -1809,19 +1812,10 @@ impl WhiskerSim {
             if let Some(i) = hit {
                 // Penetrating already at the last clear time (right after a release): the whisker
                 // lands on the obstacle; find where by rotating back to first touch.
-                let b_clear = self.base_state(scene, last_clear);
-                self.rest
-                    .placed(b_clear.position, b_clear.angle, &mut self.world);
-                let was_clear = last_clear < tc
-                    && !Probe {
-                        obstacle: &scene.obstacles[i],
-                        world: &self.world,
-                        rest: &self.rest,
-                        t: last_clear,
-                    }
-                    .penetrates();
-                if was_clear {
-                    let (t_hit, touch) = self.locate_contact(scene, i, last_clear, tc);
+                let d_clear = (last_clear < tc).then(|| self.gap_at(scene, i, last_clear, true));
+                if let Some(d_clear) = d_clear.filter(|&d| d >= 0.0) {
+                    let (t_hit, touch) =
+                        self.locate_contact(scene, i, (last_clear, d_clear), (tc, hit_gap));
                     found = Some((t_hit, i, touch));
                 } else {
                     found = Some((tc, i, Touch::Landing));
@@ -1862,37 +1856,76 @@ impl WhiskerSim {
         found
     }
 
+    /// [`Probe::distance`] of obstacle `i` from the rest shape placed at time `t` (negative
+    /// exactly when the whisker penetrates it); with `signed` false only its sign (±1).
+    fn gap_at(&mut self, scene: &Scene, i: usize, t: f64, signed: bool) -> f64 {
+        let b = self.base_state(scene, t);
+        self.rest.placed(b.position, b.angle, &mut self.world);
+        let probe = Probe {
+            obstacle: &scene.obstacles[i],
+            world: &self.world,
+            rest: &self.rest,
+            t,
+        };
+        match signed {
+            true => probe.distance(),
+            false if probe.penetrates() => -1.0,
+            false => 1.0,
+        }
+    }
+
+    /// The first touch of obstacle `i` between `lo` (clear, gap ≥ 0) and `hi` (penetrating,
+    /// gap < 0), each with its gap, to [`CONTACT_TIME_TOL_S`]: the time just past it and the
+    /// feature touched. For a wall or a circle the gap is a signed distance, continuous in time:
+    /// regula falsi (Anderson–Björck, as for the events); for a polygon, whose gap is only a
+    /// sign inside, bisection.
     fn locate_contact(
         &mut self,
         scene: &Scene,
         i: usize,
-        mut lo: f64,
-        mut hi: f64,
+        (mut lo, mut g_lo): (f64, f64),
+        (mut hi, mut g_hi): (f64, f64),
     ) -> (f64, Touch) {
         let o = &scene.obstacles[i];
+        let signed = !matches!(o.shape, Shape::Polygon { .. });
+        let mut side = 0;
         for _ in 0..80 {
-            if hi - lo <= time_tol(CONTACT_TIME_TOL_S, hi) {
+            let tol = time_tol(CONTACT_TIME_TOL_S, hi);
+            if hi - lo <= tol {
                 break;
             }
-            let mid = 0.5 * (lo + hi);
-            let b = self.base_state(scene, mid);
-            self.rest.placed(b.position, b.angle, &mut self.world);
-            let probe = Probe {
-                obstacle: o,
-                world: &self.world,
-                rest: &self.rest,
-                t: mid,
-            };
-            if probe.penetrates() {
-                hi = mid;
+            let mut tm = if signed && g_lo.is_finite() && g_hi.is_finite() && g_lo != g_hi {
+                lo + (hi - lo) * g_lo / (g_lo - g_hi)
             } else {
-                lo = mid;
+                0.5 * (lo + hi)
+            };
+            if !(tm > lo && tm < hi) {
+                tm = 0.5 * (lo + hi);
+            }
+            // An estimate within the tolerance of an end: half the tolerance past it instead,
+            // which closes the bracket if the touch lies that close.
+            tm = tm.clamp(lo + 0.5 * tol, hi - 0.5 * tol);
+            let g = self.gap_at(scene, i, tm, signed);
+            // When one end is replaced twice in a row, the other's gap is scaled down so that
+            // it moves too.
+            if g >= 0.0 {
+                if side == -1 {
+                    let m = 1.0 - g / g_lo;
+                    g_hi *= if m > 0.0 { m } else { 0.5 };
+                }
+                (lo, g_lo, side) = (tm, g, -1);
+            } else {
+                if side == 1 {
+                    let m = 1.0 - g / g_hi;
+                    g_lo *= if m > 0.0 { m } else { 0.5 };
+                }
+                (hi, g_hi, side) = (tm, g, 1);
             }
         }
         let b = self.base_state(scene, lo);
         self.rest.placed(b.position, b.angle, &mut self.world);
         let probe = Probe {
-            obstacle: o,
+            obstacle: &scene.obstacles[i],
             world: &self.world,
             rest: &self.rest,
             t: lo,
