@@ -24,6 +24,7 @@
 #![allow(clippy::large_enum_variant, clippy::result_large_err)]
 
 mod basis_changes;
+mod bracket;
 pub mod drift;
 pub(crate) mod drive_grid;
 mod events;
@@ -51,6 +52,7 @@ use crate::model::statics::{
 };
 use crate::model::whisker::Whisker;
 use basis_changes::{BasisChanges, ChangeKey};
+use bracket::Bracket;
 use drift::{DriftLadder, NodeRows, ShapeProjections};
 use drive_grid::DriveGrid;
 use track::{
@@ -1883,45 +1885,22 @@ impl WhiskerSim {
         &mut self,
         scene: &Scene,
         i: usize,
-        (mut lo, mut g_lo): (f64, f64),
-        (mut hi, mut g_hi): (f64, f64),
+        lo: (f64, f64),
+        hi: (f64, f64),
     ) -> (f64, Touch) {
-        let o = &scene.obstacles[i];
-        let signed = !matches!(o.shape, Shape::Polygon { .. });
-        let mut side = 0;
+        let signed = !matches!(scene.obstacles[i].shape, Shape::Polygon { .. });
+        let mut bracket = match signed {
+            true => Bracket::new(lo, hi),
+            false => Bracket::of_signs(lo.0, hi.0),
+        };
         for _ in 0..80 {
-            let tol = time_tol(CONTACT_TIME_TOL_S, hi);
-            if hi - lo <= tol {
+            let Some(tm) = bracket.next(time_tol(CONTACT_TIME_TOL_S, bracket.hi)) else {
                 break;
-            }
-            let mut tm = if signed && g_lo.is_finite() && g_hi.is_finite() && g_lo != g_hi {
-                lo + (hi - lo) * g_lo / (g_lo - g_hi)
-            } else {
-                0.5 * (lo + hi)
             };
-            if !(tm > lo && tm < hi) {
-                tm = 0.5 * (lo + hi);
-            }
-            // An estimate within the tolerance of an end: half the tolerance past it instead,
-            // which closes the bracket if the touch lies that close.
-            tm = tm.clamp(lo + 0.5 * tol, hi - 0.5 * tol);
             let g = self.gap_at(scene, i, tm, signed);
-            // When one end is replaced twice in a row, the other's gap is scaled down so that
-            // it moves too.
-            if g >= 0.0 {
-                if side == -1 {
-                    let m = 1.0 - g / g_lo;
-                    g_hi *= if m > 0.0 { m } else { 0.5 };
-                }
-                (lo, g_lo, side) = (tm, g, -1);
-            } else {
-                if side == 1 {
-                    let m = 1.0 - g / g_hi;
-                    g_lo *= if m > 0.0 { m } else { 0.5 };
-                }
-                (hi, g_hi, side) = (tm, g, 1);
-            }
+            bracket.update(tm, g);
         }
+        let (lo, hi) = (bracket.lo, bracket.hi);
         let b = self.base_state(scene, lo);
         self.rest.placed(b.position, b.angle, &mut self.world);
         let probe = Probe {

@@ -2,6 +2,7 @@
 //! knots by regula falsi on full solves, the end of a branch located by its solves failing past
 //! it, and the second-contact check.
 
+use super::bracket::{Bracket, End};
 use super::*;
 
 impl WhiskerSim {
@@ -207,54 +208,27 @@ impl WhiskerSim {
         e: usize,
     ) -> Option<(f64, Knot)> {
         let (mut lo, mut hi) = (st.a, st.b);
-        let mut glo = self.event_values(scene, st, &lo)[e];
-        let mut ghi = self.event_values(scene, st, &hi)[e];
-        let mut side = 0;
+        let g_lo = self.event_values(scene, st, &lo)[e];
+        let g_hi = self.event_values(scene, st, &hi)[e];
+        let mut bracket = Bracket::new((lo.t, g_lo), (hi.t, g_hi));
         for _ in 0..60 {
-            let tol = time_tol(EVENT_TIME_TOL_S, hi.t);
-            if hi.t - lo.t <= tol {
+            let Some(tm) = bracket.next(time_tol(EVENT_TIME_TOL_S, hi.t)) else {
                 break;
-            }
-            let mut tm = if glo.is_finite() && ghi.is_finite() && glo != ghi {
-                lo.t + (hi.t - lo.t) * glo / (glo - ghi)
-            } else {
-                0.5 * (lo.t + hi.t)
             };
-            if !(tm > lo.t && tm < hi.t) {
-                tm = 0.5 * (lo.t + hi.t);
-            }
-            // An estimate within the tolerance of an end is as good as that end: step half the
-            // tolerance past it instead, which closes the bracket if the root lies that close.
-            tm = tm.clamp(lo.t + 0.5 * tol, hi.t - 0.5 * tol);
             let warm = unknowns_of(&hermite(&lo, &hi, tm).v);
             let k = match self.continue_knot(scene, st.obstacle, st.feature, &lo.spec, tm, warm) {
                 Ok(k) => k,
                 Err(_) => {
                     // The branch ends before tm: treat the failure point as the event side.
                     hi = Knot { t: tm, ..hi };
-                    ghi = -1.0;
+                    bracket.failed_at(tm);
                     continue;
                 }
             };
             let g = self.event_values(scene, st, &k)[e];
-            // Anderson–Björck: when one end is replaced twice in a row, the end kept is scaled
-            // down by 1 − g/g_replaced (halved if that is not positive), so that it moves too.
-            if g >= 0.0 {
-                if side == -1 {
-                    let m = 1.0 - g / glo;
-                    ghi *= if m > 0.0 { m } else { 0.5 };
-                }
-                lo = k;
-                glo = g;
-                side = -1;
-            } else {
-                if side == 1 {
-                    let m = 1.0 - g / ghi;
-                    glo *= if m > 0.0 { m } else { 0.5 };
-                }
-                hi = k;
-                ghi = g;
-                side = 1;
+            match bracket.update(tm, g) {
+                End::Lo => lo = k,
+                End::Hi => hi = k,
             }
         }
         Some((lo.t, lo))
