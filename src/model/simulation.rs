@@ -2261,10 +2261,10 @@ impl WhiskerSim {
                 st.pending = None;
                 self.check_events(scene);
             }
-            Err(_) => {
-                // Halve toward the last good knot to find where the branch ends.
+            Err(failed) => {
+                // Close in from the last good knot on where the branch ends.
                 st.b = st.a;
-                self.locate_failure(scene, ta, tb);
+                self.locate_failure(scene, ta, tb, &failed);
             }
         }
     }

@@ -99,6 +99,11 @@ impl Bracket {
     pub fn failed_at(&mut self, t: f64) {
         (self.hi, self.g_hi) = (t, -1.0);
     }
+
+    /// `t` is after the sign change, g's value there unknown: the next estimate bisects.
+    pub fn unknown_at(&mut self, t: f64) {
+        (self.hi, self.g_hi) = (t, f64::NAN);
+    }
 }
 
 #[cfg(test)]
@@ -183,6 +188,17 @@ mod tests {
         }
         assert_brackets(&b, root, tol);
         assert_eq!(n, (1.0 / tol).log2().ceil() as usize);
+    }
+
+    #[test]
+    fn an_unknown_value_bisects_once() {
+        let mut b = Bracket::new((0.0, 1.0), (1.0, -1.0));
+        b.unknown_at(0.8);
+        assert_eq!(b.next(1e-12), Some(0.4));
+        b.update(0.4, 0.5);
+        // Values at both ends again: regula falsi, 0.4 + 0.2·0.5/(0.5 + 0.5).
+        b.update(0.6, -0.5);
+        assert_eq!(b.next(1e-12), Some(0.5));
     }
 
     #[test]

@@ -234,18 +234,53 @@ impl WhiskerSim {
         Some((lo.t, lo))
     }
 
-    /// The solve failed somewhere in (ta, tb]: find the last good time and snap there.
-    pub(super) fn locate_failure(&mut self, scene: &Scene, ta: f64, tb: f64) {
+    /// The solve failed somewhere in (ta, tb] (`failed` at tb): find the last good time, to
+    /// [`FOLD_TIME_TOL_S`], and snap there. A contact inside the whisker mostly ends by leaving
+    /// it past the tip: the solves fail once σ_c passes it. How far σ_c is from that edge is
+    /// known at each good knot and at each failure that left the whisker, and smooth in time:
+    /// regula falsi on it ([`Bracket`]) finds the end in a few solves. Other failures give a
+    /// side only (bisection), as does a contact at the tip; two steps in a row that do not
+    /// halve the bracket are followed by a bisection.
+    pub(super) fn locate_failure(
+        &mut self,
+        scene: &Scene,
+        ta: f64,
+        tb: f64,
+        failed: &StaticsError,
+    ) {
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
-        let (mut lo, mut hi) = (st.a, tb);
-        for _ in 0..40 {
-            // To 10 ns: far below a step, and each halving is a solve.
-            if hi - lo.t <= time_tol(FOLD_TIME_TOL_S, hi) {
+        let (sigma_tip, bound) = (self.sigma_tip, 1.0 / self.setup.whisker.k_s());
+        let edge = sigma_tip + statics::TIP_SLACK;
+        let interior = st.a.spec.at == WhiskerPoint::Interior;
+        // How far past the edge a failure left the whisker (< 0), if it did.
+        let past_edge = |e: &StaticsError| match *e {
+            StaticsError::OffWhisker {
+                sigma,
+                sigma_tip: tip,
+            } if interior && tip == sigma_tip && edge - sigma < 0.0 => Some(edge - sigma),
+            _ => None,
+        };
+        let mut lo = st.a;
+        let mut bracket = match interior {
+            true => Bracket::new(
+                (lo.t, (edge - lo.sol.x.sigma).max(0.0)),
+                (tb, past_edge(failed).unwrap_or(f64::NAN)),
+            ),
+            false => Bracket::of_signs(lo.t, tb),
+        };
+        let mut stalled = 0;
+        for _ in 0..60 {
+            // To 10 ns: far below a step, and each evaluation is a solve.
+            let Some(mut tm) = bracket.next(time_tol(FOLD_TIME_TOL_S, bracket.hi)) else {
                 break;
+            };
+            if stalled >= 2 {
+                tm = 0.5 * (bracket.lo + bracket.hi);
+                stalled = 0;
             }
-            let tm = 0.5 * (lo.t + hi);
+            let width = bracket.hi - bracket.lo;
             match self.continue_knot(
                 scene,
                 st.obstacle,
@@ -256,11 +291,26 @@ impl WhiskerSim {
             ) {
                 // Knots whose rates already break the quasi-static assumption count as past the
                 // end of the branch (their rates would make the interpolation overshoot).
-                Ok(k) if k.rates.sigma.abs() <= 1.0 / self.setup.whisker.k_s() => lo = k,
+                Ok(k) if k.rates.sigma.abs() <= bound => {
+                    let g = if interior { edge - k.sol.x.sigma } else { 1.0 };
+                    bracket.update(tm, g.max(0.0));
+                    lo = k;
+                }
                 // Past the end of the branch: the failure is what locates it, not an error (the
                 // snap that follows is the report).
-                Ok(_) | Err(_) => hi = tm,
+                Ok(_) => bracket.unknown_at(tm),
+                Err(e) => match past_edge(&e) {
+                    Some(g) => {
+                        bracket.update(tm, g);
+                    }
+                    None => bracket.unknown_at(tm),
+                },
             }
+            stalled = if bracket.hi - bracket.lo > 0.5 * width {
+                stalled + 1
+            } else {
+                0
+            };
         }
         let _ = ta;
         st.b = lo;
