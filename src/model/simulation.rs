@@ -56,8 +56,8 @@ use bracket::Bracket;
 use drift::{DriftLadder, NodeRows, ShapeProjections};
 use drive_grid::DriveGrid;
 use track::{
-    extrapolate_cubic, hermite, Interp, Knot, PastKnot, PredictorMiss, StepCubics, NQ, Q_A, Q_FX,
-    Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y,
+    extrapolate_cubic, hermite, Interp, Knot, KnotSolution, PastKnot, PredictorMiss, StepCubics,
+    NQ, Q_A, Q_FX, Q_FY, Q_M0, Q_N, Q_SIGMA, Q_X, Q_Y,
 };
 
 /// Everything the whiskers share: obstacles, the whisking drive and the array's base motion.
@@ -1118,7 +1118,7 @@ impl WhiskerSim {
             .solve(&clamp, &spec, warm, continued)?;
         let motion = self.motion_at(&b, obstacle, scene);
         let rates = self.recall.borrow_mut().rates(&clamp, &spec, &sol, &motion);
-        let k = self.pack(t, clamp, spec, sol, rates, &b);
+        let k = self.pack(t, clamp, spec, &sol, rates, &b);
         // A knot must be usable for interpolation: finite, and with rates that a quasi-static
         // description can follow (a knot beyond that counts as the end of the branch).
         let bound = 10.0 / self.setup.whisker.k_s();
@@ -1153,7 +1153,7 @@ impl WhiskerSim {
         t: f64,
         clamp: Clamp,
         spec: ContactSpec,
-        sol: Solution,
+        sol: &Solution,
         rates: statics::Rates,
         b: &BaseState,
     ) -> Knot {
@@ -1188,7 +1188,7 @@ impl WhiskerSim {
             t,
             clamp,
             spec,
-            sol,
+            sol: KnotSolution::from(sol),
             rates,
             q,
             qd,

@@ -21,10 +21,10 @@ const MAX_HOMOTOPY_FAILURES: usize = 8;
 /// surface before it goes on as a tangent contact.
 const FLATTEN_STEP: f64 = 1.0 / 64.0;
 
-/// Whether the tip of equilibrium `sol` on `spec` has turned past lying along its surface (its
-/// tangent points out of the obstacle: the `EV_FLATTEN` function of the track is negative).
-pub(super) fn tip_past_flat(spec: &ContactSpec, sol: &Solution) -> bool {
-    let y = &sol.end.y;
+/// Whether the tip of an equilibrium on `spec`, with end state `y` (x, y, ψ, m), has turned
+/// past lying along its surface (its tangent points out of the obstacle: the `EV_FLATTEN`
+/// function of the track is negative).
+pub(super) fn tip_past_flat(spec: &ContactSpec, y: &[f64; 4]) -> bool {
     let tc = [y[2].cos(), y[2].sin()];
     let g = match spec.surface {
         statics::Surface::Line { n, .. } => -(tc[0] * n[0] + tc[1] * n[1]),
@@ -487,7 +487,7 @@ impl WhiskerSim {
                 let next = (done + step).min(1.0);
                 spec.surface = surface_at(next);
                 match self.recall.get_mut().solve(&clamp, &spec, x, true) {
-                    Ok(sol) if spec.at == WhiskerPoint::Tip && tip_past_flat(&spec, &sol) => {
+                    Ok(sol) if spec.at == WhiskerPoint::Tip && tip_past_flat(&spec, &sol.end.y) => {
                         past_flat = Some((next, sol));
                         step = 0.5 * (next - done);
                     }

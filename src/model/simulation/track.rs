@@ -3,7 +3,7 @@
 //! solution's tangent at each knot. Between knots the interpolants' second derivatives are
 //! linear in time, which is exactly the "forcing linear over the step" of the propagator.
 
-use crate::model::statics::{Clamp, ContactSpec, Rates, Solution};
+use crate::model::statics::{Clamp, ContactSpec, Rates, Solution, Unknowns};
 
 /// Interpolated quantities.
 pub const NQ: usize = 8;
@@ -24,6 +24,54 @@ pub const Q_A: usize = 6;
 /// Index of the normal force N.
 pub const Q_N: usize = 7;
 
+/// What a knot keeps of its equilibrium: the unknowns, the end state and the forces at the
+/// contact. The solver's Jacobian and sensitivities, which only the knot's rates needed, stay
+/// with the solver's memory: a knot is copied at each knot of the track and at each iterate
+/// of an event's location, and is 40 % smaller without them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct KnotSolution {
+    /// The unknowns.
+    pub x: Unknowns,
+    /// The end state at the contact.
+    pub end: KnotEnd,
+    /// Normal force N (reduced).
+    pub normal: f64,
+    /// Tangential force T (reduced).
+    pub tangential: f64,
+    /// Slip coordinate q_s.
+    pub slip: f64,
+    /// Surface angle β of a contact on a circle (else 0).
+    pub beta: f64,
+    /// Determinant of the residual Jacobian.
+    pub jac_det: f64,
+}
+
+/// The end state a knot keeps (see [`crate::model::statics::shooting::EndState`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct KnotEnd {
+    /// (x, y, ψ, m) at the contact.
+    pub y: [f64; 4],
+    /// Largest |ψ − ψ_rest| along the whisker [rad].
+    pub max_deflection: f64,
+}
+
+impl From<&Solution> for KnotSolution {
+    fn from(s: &Solution) -> Self {
+        Self {
+            x: s.x,
+            end: KnotEnd {
+                y: s.end.y,
+                max_deflection: s.end.max_deflection,
+            },
+            normal: s.normal,
+            tangential: s.tangential,
+            slip: s.slip,
+            beta: s.beta,
+            jac_det: s.jac_det,
+        }
+    }
+}
+
 /// One solved equilibrium with its rates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Knot {
@@ -34,7 +82,7 @@ pub struct Knot {
     /// The contact at that time.
     pub spec: ContactSpec,
     /// The equilibrium.
-    pub sol: Solution,
+    pub sol: KnotSolution,
     /// Its rates.
     pub rates: Rates,
     /// Values of the interpolated quantities.
@@ -372,7 +420,7 @@ mod tests {
                 sigma_tip: 0.95,
             },
             spec: dummy_spec(),
-            sol: dummy,
+            sol: KnotSolution::from(&dummy),
             rates: Rates::default(),
             q,
             qd,

@@ -262,7 +262,7 @@ impl WhiskerSim {
         k: &Knot,
     ) -> bool {
         self.look_ahead(scene, obstacle, feature, k)
-            .is_ok_and(|k1| k1.sol.normal > 0.0 && !landing::tip_past_flat(&k1.spec, &k1.sol))
+            .is_ok_and(|k1| k1.sol.normal > 0.0 && !landing::tip_past_flat(&k1.spec, &k1.sol.end.y))
     }
 
     /// Whether the contact `k` on a corner, just carried over from face `f` ending there, turns
