@@ -1112,13 +1112,12 @@ impl WhiskerSim {
         let clamp = self.clamp_at(&b);
         let mut spec = *spec_base;
         spec.surface = self.surface_at(&scene.obstacles[obstacle], feature, t);
-        let sol = self
-            .recall
-            .borrow_mut()
-            .solve(&clamp, &spec, warm, continued)?;
         let motion = self.motion_at(&b, obstacle, scene);
-        let rates = self.recall.borrow_mut().rates(&clamp, &spec, &sol, &motion);
-        let k = self.pack(t, clamp, spec, &sol, rates, &b);
+        let k = {
+            let mut recall = self.recall.borrow_mut();
+            let (sol, rates) = recall.solve_with_rates(&clamp, &spec, warm, continued, &motion)?;
+            self.pack(t, clamp, spec, &sol, rates, &b)
+        };
         // A knot must be usable for interpolation: finite, and with rates that a quasi-static
         // description can follow (a knot beyond that counts as the end of the branch).
         let bound = 10.0 / self.setup.whisker.k_s();
@@ -1129,7 +1128,7 @@ impl WhiskerSim {
         {
             return Err(StaticsError::Singular {
                 contact: spec,
-                at: sol.x,
+                at: k.sol.x,
             });
         }
         // The contact point must lie on the surface element (faces are finite).

@@ -25,6 +25,8 @@
 //! μ; the entry of a set least recently stored or recalled is replaced first. A search reads
 //! the set's compact tags and only the entry whose tag matches.
 
+use std::borrow::Cow;
+
 use crate::model::rounding::floor_i64;
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
@@ -140,8 +142,8 @@ pub struct Recall {
     clock: u64,
     hits: u64,
     solves: u64,
-    /// The entry last recalled or stored: the rates and the second-contact check of a knot
-    /// ask for the entry of the solution just returned, and look here first.
+    /// The entry last recalled or stored: the second-contact check of a knot asks for the
+    /// entry of the solution just returned, and looks here first.
     last: Option<usize>,
 }
 
@@ -360,10 +362,10 @@ impl Recall {
         spec: &ContactSpec,
         start: &Unknowns,
         continued: bool,
-        sol: &Result<Solution, StaticsError>,
-    ) {
+        sol: Result<Solution, StaticsError>,
+    ) -> Option<usize> {
         if self.sets == 0 {
-            return;
+            return None;
         }
         self.clock += 1;
         let s = self.set_of(clamp.angle, Self::set_parts(spec));
@@ -378,7 +380,7 @@ impl Recall {
             spec: *spec,
             start: *start,
             continued,
-            sol: sol.clone(),
+            sol,
             touches: None,
             turning: None,
         };
@@ -397,6 +399,7 @@ impl Recall {
             stamp: self.clock,
             slot: slot as u32,
         };
+        Some(slot)
     }
 
     /// The entry holding solution `x` of `spec` at `clamp` (as solved or recalled: `x` bit for
@@ -443,32 +446,6 @@ impl Recall {
         }
     }
 
-    /// The rates of solution `sol` of `spec` at `clamp` under `motion`. With the base only
-    /// turning, from the remembered rates per unit turning rate when `sol` is remembered (the
-    /// rates are linear in the motion), else computed.
-    pub fn rates(
-        &mut self,
-        clamp: &Clamp,
-        spec: &ContactSpec,
-        sol: &Solution,
-        motion: &Motion,
-    ) -> Rates {
-        if motion.base_velocity != [0.0, 0.0] || motion.surface_velocity != [0.0, 0.0] {
-            return sol.rates(clamp, spec, motion);
-        }
-        let Some(e) = self.entry_of(clamp, spec, &sol.x) else {
-            return sol.rates(clamp, spec, motion);
-        };
-        let unit = *e.turning.get_or_insert_with(|| {
-            let turning = Motion {
-                angle_rate: 1.0,
-                ..Motion::default()
-            };
-            sol.rates(clamp, spec, &turning)
-        });
-        unit.scaled(motion.angle_rate)
-    }
-
     /// The equilibrium of `spec` at `clamp` from `start`: recalled, or solved with the run-time
     /// integrator (at most the continuation's iterations when `continued`) and remembered.
     pub fn solve(
@@ -484,13 +461,71 @@ impl Recall {
             return self.entries[slot].sol.clone();
         }
         self.solves += 1;
-        let r = if continued {
+        let r = Self::solve_new(clamp, spec, start, continued);
+        self.store(clamp, spec, &start, continued, r.clone());
+        r
+    }
+
+    /// [`Self::solve`], with the rates of the solution under `motion`: the solution is lent
+    /// from its entry (not copied out). With the base only turning, the rates are the entry's
+    /// per unit turning rate, remembered with it (the rates are linear in the motion), scaled;
+    /// else computed.
+    pub fn solve_with_rates(
+        &mut self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: Unknowns,
+        continued: bool,
+        motion: &Motion,
+    ) -> Result<(Cow<'_, Solution>, Rates), StaticsError> {
+        let slot = match self.lookup(clamp, spec, &start, continued) {
+            Some(slot) => {
+                self.hits += 1;
+                slot
+            }
+            None => {
+                self.solves += 1;
+                let r = Self::solve_new(clamp, spec, start, continued);
+                match self.store(clamp, spec, &start, continued, r.clone()) {
+                    Some(slot) => slot,
+                    // Nothing is remembered: the rates computed.
+                    None => {
+                        let sol = r?;
+                        let rates = sol.rates(clamp, spec, motion);
+                        return Ok((Cow::Owned(sol), rates));
+                    }
+                }
+            }
+        };
+        let Entry { sol, turning, .. } = &mut self.entries[slot];
+        let sol = sol.as_ref().map_err(Clone::clone)?;
+        let rates = if motion.base_velocity != [0.0, 0.0] || motion.surface_velocity != [0.0, 0.0] {
+            sol.rates(clamp, spec, motion)
+        } else {
+            // As `rates`: per unit turning rate, remembered with the entry.
+            let unit = *turning.get_or_insert_with(|| {
+                let turning = Motion {
+                    angle_rate: 1.0,
+                    ..Motion::default()
+                };
+                sol.rates(clamp, spec, &turning)
+            });
+            unit.scaled(motion.angle_rate)
+        };
+        Ok((Cow::Borrowed(sol), rates))
+    }
+
+    fn solve_new(
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        start: Unknowns,
+        continued: bool,
+    ) -> Result<Solution, StaticsError> {
+        if continued {
             statics::solve_runtime_continued(clamp, spec, start)
         } else {
             statics::solve_runtime(clamp, spec, start)
-        };
-        self.store(clamp, spec, &start, continued, &r);
-        r
+        }
     }
 }
 
@@ -769,10 +804,11 @@ mod tests {
                 angle_rate: w,
                 ..Motion::default()
             };
-            let (got, want) = (
-                r.rates(&clamp, &spec, &sol, &turning),
-                sol.rates(&clamp, &spec, &turning),
-            );
+            let (lent, got) = r
+                .solve_with_rates(&clamp, &spec, start, false, &turning)
+                .unwrap();
+            assert_eq!(*lent, sol, "the remembered solution");
+            let want = sol.rates(&clamp, &spec, &turning);
             let pairs = [
                 (got.m0, want.m0),
                 (got.force[0], want.force[0]),
@@ -789,14 +825,31 @@ mod tests {
             }
             assert!(got.m0.abs() > 1e-6, "the contact moves");
         }
+        assert_eq!(r.counts(), (3, 1));
         let moving = Motion {
             angle_rate: 2.0,
             base_velocity: [0.1, 0.0],
             ..Motion::default()
         };
+        let (_, got) = r
+            .solve_with_rates(&clamp, &spec, start, false, &moving)
+            .unwrap();
+        assert_eq!(got, sol.rates(&clamp, &spec, &moving));
+        // Without a memory: solved, and the rates computed.
+        let mut none = Recall::with_capacity(0);
+        let (lent, got) = none
+            .solve_with_rates(&clamp, &spec, start, false, &moving)
+            .unwrap();
+        assert_eq!((*lent, got), (sol, sol.rates(&clamp, &spec, &moving)));
+        // A failure comes back as the solve's error.
+        let far = ContactSpec {
+            surface: Surface::Point { p: [3.0, 2.0] },
+            ..spec
+        };
         assert_eq!(
-            r.rates(&clamp, &spec, &sol, &moving),
-            sol.rates(&clamp, &spec, &moving)
+            r.solve_with_rates(&clamp, &far, start, false, &moving)
+                .map(|_| ()),
+            r.solve(&clamp, &far, start, false).map(|_| ())
         );
     }
 
