@@ -219,23 +219,27 @@ impl Stepper {
                 let mut out = WhiskerSample::default();
                 let (mut ev, mut fl) = (0u32, 0u32);
                 // Only the batch's last step fills a sample (the frame is made of those).
-                if let Some((last, first)) = ticks.split_last() {
-                    let mut rest = first;
-                    while !rest.is_empty() {
-                        // The whole steps at once, then the step with a breakpoint alone.
-                        let (done, f) = sim.whole_steps_quiet(sc, rest);
-                        fl |= f;
-                        rest = &rest[done..];
-                        if let Some((tick, more)) = rest.split_first() {
+                let mut rest = ticks;
+                while let Some(last) = rest.last() {
+                    // The whole steps at once, then the step with a breakpoint alone.
+                    let (done, f) = sim.whole_steps_quiet(sc, rest);
+                    fl |= f;
+                    rest = &rest[done..];
+                    match rest {
+                        // The last step was whole: its flags are in `fl`, its events none.
+                        [] => sim.sample_after_quiet(sc, last.t1, &mut out),
+                        [tick] => sim.step(sc, tick, &mut out),
+                        [tick, ..] => {
                             let (e, f) = sim.step_quiet(sc, tick);
                             ev |= e;
                             fl |= f;
-                            rest = more;
+                            rest = &rest[1..];
+                            continue;
                         }
                     }
-                    sim.step(sc, last, &mut out);
                     ev |= out.events;
                     fl |= out.flags;
+                    break;
                 }
                 // SAFETY: as above.
                 unsafe {

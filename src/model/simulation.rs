@@ -1203,6 +1203,14 @@ impl WhiskerSim {
         self.sample(scene, tick.t1, out);
     }
 
+    /// The base signals now (after the last step, at its end `t` [s]) into `out`, as
+    /// [`Self::step`] writes them after that step — but without the flags and events of the
+    /// step itself when it was taken by [`Self::whole_steps_quiet`] (which returns those: the
+    /// caller merges them). No allocation.
+    pub fn sample_after_quiet(&mut self, scene: &Scene, t: f64, out: &mut WhiskerSample) {
+        self.sample(scene, t, out);
+    }
+
     /// [`Self::step`] without the sample, for the ticks between two published ones: returns
     /// the step's events and flags, as the sample would carry them.
     pub fn step_quiet(&mut self, scene: &Scene, tick: &Tick) -> (u32, u32) {
