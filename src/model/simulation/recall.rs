@@ -73,13 +73,20 @@ struct Tag {
     stamp: u64,
     /// Where the entry lies in [`Recall::entries`] (once it has one).
     slot: u32,
+    /// The way looked up (or stored) right after this one, the last time ([`NO_WAY`]: none):
+    /// whisk after whisk the problems come in the same order.
+    next: u32,
 }
+
+/// No way.
+const NO_WAY: u32 = u32::MAX;
 
 const EMPTY: Tag = Tag {
     angle: f64::NAN,
     key: 0,
     stamp: 0,
     slot: 0,
+    next: NO_WAY,
 };
 
 /// A hash of what two problems must share exactly to be the same ([`same_base`] and
@@ -331,6 +338,38 @@ impl Recall {
             })
     }
 
+    /// The way that followed the last one the previous time, if it holds the problem of
+    /// `spec` at `clamp` and satisfies `pred` (the test of [`Self::find`]): periodic whisking
+    /// meets its problems in the same order, and this answers nine lookups in ten without a
+    /// search. Where two entries both answer (tolerances chain; rarely) it may pick another
+    /// than the search would, and it may answer a problem the search misses because it fell
+    /// in the neighbouring bin of surface position: answers as good, by the same tests.
+    fn predicted(
+        &self,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        pred: impl Fn(&Entry) -> bool,
+    ) -> Option<usize> {
+        let c = self.tags[self.last?].next;
+        let t = self.tags.get(c as usize)?;
+        let holds = t.stamp != 0
+            && t.key == exact_key(clamp, spec)
+            && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD
+            && {
+                let e = &self.entries[t.slot as usize];
+                same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
+            };
+        holds.then_some(c as usize)
+    }
+
+    /// Way `i` is the one looked up or stored now: it follows the last one.
+    fn follow(&mut self, i: usize) {
+        if let Some(p) = self.last {
+            self.tags[p].next = i as u32;
+        }
+        self.last = Some(i);
+    }
+
     /// The slot of the entry that answers this problem from `start`, if any (then the last
     /// to be replaced).
     fn lookup(
@@ -340,7 +379,7 @@ impl Recall {
         start: &Unknowns,
         continued: bool,
     ) -> Option<usize> {
-        let i = self.find(clamp, spec, |e| {
+        let answers = |e: &Entry| {
             distance(&e.start, start) <= START_TOL
                 // A solve that converged within the continuation's iterations converges in a
                 // full one; one that failed in a full solve fails in a continuation.
@@ -348,9 +387,12 @@ impl Recall {
                     Ok(_) => e.continued || !continued,
                     Err(_) => !e.continued || continued,
                 }
-        })?;
+        };
+        let i = self
+            .predicted(clamp, spec, answers)
+            .or_else(|| self.find(clamp, spec, answers))?;
         self.clock += 1;
-        self.last = Some(i);
+        self.follow(i);
         // Used again: the last to be replaced.
         self.tags[i].stamp = self.clock;
         Some(self.tags[i].slot as usize)
@@ -374,7 +416,6 @@ impl Recall {
             .clone()
             .min_by_key(|&i| self.tags[i].stamp)
             .unwrap_or(ways.start);
-        self.last = Some(oldest);
         let entry = Entry {
             clamp: *clamp,
             spec: *spec,
@@ -398,7 +439,9 @@ impl Recall {
             key: exact_key(clamp, spec),
             stamp: self.clock,
             slot: slot as u32,
+            next: NO_WAY,
         };
+        self.follow(oldest);
         Some(slot)
     }
 
@@ -851,6 +894,36 @@ mod tests {
                 .map(|_| ()),
             r.solve(&clamp, &far, start, false).map(|_| ())
         );
+    }
+
+    /// Problems met again in the order they were first met are answered by the entry that
+    /// followed last time; met in another order, by the search: the right entry either way.
+    #[test]
+    fn the_problem_that_followed_last_time_is_tried_first_and_checked() {
+        let problems: Vec<_> = [0.0, 0.01, 0.02, 0.03].map(problem).into();
+        let mut r = Recall::with_capacity(64);
+        let first: Vec<_> = problems
+            .iter()
+            .map(|(c, s, x)| r.solve(c, s, *x, false).unwrap())
+            .collect();
+        assert_eq!(r.counts(), (0, 4));
+        for order in [[0, 1, 2, 3], [0, 2, 1, 3], [3, 2, 1, 0], [0, 1, 2, 3]] {
+            for i in order {
+                let (c, s, x) = &problems[i];
+                assert_eq!(r.solve(c, s, *x, false).unwrap(), first[i], "problem {i}");
+            }
+        }
+        assert_eq!(r.counts(), (16, 4));
+        // A start too far from the one remembered: not answered by the entry that followed.
+        let (c0, s0, x0) = &problems[0];
+        r.solve(c0, s0, *x0, false).unwrap();
+        let (c1, s1, x1) = &problems[1];
+        let far = Unknowns {
+            sigma: x1.sigma + 1e-3,
+            ..*x1
+        };
+        r.solve(c1, s1, far, false).unwrap();
+        assert_eq!(r.counts(), (17, 5));
     }
 
     /// A solve that fails fails again from the same start: remembered, for a continuation
