@@ -108,6 +108,11 @@ impl Propagator {
         }
     }
 
+    /// Whether the AVX builds of the kernels run here.
+    pub fn avx(&self) -> bool {
+        self.avx
+    }
+
     /// Coefficients for `basis` with time scale `k_s` (ω_i = κ_i/k), damping `zeta` and step
     /// `dt` [s]. No allocation.
     pub fn prepare(&mut self, basis: &ModeBasis, k_s: f64, zeta: f64, dt: f64) {

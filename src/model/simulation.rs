@@ -1551,10 +1551,21 @@ impl WhiskerSim {
             self.propagator.step(&mut self.state, &self.f0, &self.f1);
         } else {
             let (k_s, zeta) = (self.setup.whisker.k_s(), self.setup.whisker.damping_ratio());
-            for i in 0..n {
-                let c = StepCoeffs::new(self.basis.kappa[i] / k_s, zeta, h);
-                (self.state.q[i], self.state.qd[i]) =
-                    c.apply(self.state.q[i], self.state.qd[i], self.f0[i], self.f1[i]);
+            let avx = self.propagator.avx();
+            // Eight modes' coefficients at a time (their series four at a time).
+            for start in (0..n).step_by(8) {
+                let m = (n - start).min(8);
+                let mut omega = [0.0; 8];
+                for (w, kappa) in omega.iter_mut().zip(&self.basis.kappa[start..start + m]) {
+                    *w = kappa / k_s;
+                }
+                let mut coeffs = [StepCoeffs::default(); 8];
+                StepCoeffs::new_many(&omega[..m], zeta, h, &mut coeffs[..m], avx);
+                for (j, c) in coeffs[..m].iter().enumerate() {
+                    let i = start + j;
+                    (self.state.q[i], self.state.qd[i]) =
+                        c.apply(self.state.q[i], self.state.qd[i], self.f0[i], self.f1[i]);
+                }
             }
         }
     }

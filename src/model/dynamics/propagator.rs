@@ -72,10 +72,171 @@ pub fn flush_tiny(x: f64) -> f64 {
     }
 }
 
+/// The Taylor-series Γ coefficients `[g0, g1, h0, h1]` over a step h of a mode with
+/// 2σh = `two_sigma_h` and ω²h² = `w2h2` (see the module doc).
+#[inline(always)]
+fn series(two_sigma_h: f64, w2h2: f64, h: f64) -> [f64; 4] {
+    // With r = h − τ: g0 = ∫₀ʰ G(r)·r/h dr, g1 = ∫₀ʰ G(r)(1 − r/h) dr, and h0, h1 the
+    // same with Ġ. Term n of G (c_n rⁿ) contributes c_n hⁿ⁺¹/(n+2), c_n hⁿ⁺¹/((n+1)(n+2)),
+    // n c_n hⁿ/(n+1) and c_n hⁿ/(n+1).
+    // d_n = c_n·hⁿ; start at n = 1 with d₀ = 0, d₁ = h.
+    let (mut c_prev, mut c) = (0.0f64, h);
+    let (mut g0, mut g1, mut h0, mut h1) = (0.0, 0.0, 0.0, 0.0);
+    let mut k = 1usize;
+    loop {
+        // Reciprocals from the table: no division in the loop.
+        let (n, r1, r2) = (k as f64, RECIPROCALS[k + 1], RECIPROCALS[k + 2]);
+        let ch = c * h;
+        g0 += ch * r2;
+        g1 += ch * r1 * r2;
+        h0 += n * c * r1;
+        h1 += c * r1;
+        // (n+1)n·d_{n+1} = −2σ n h·d_n − ω²h²·d_{n−1}
+        let next = -(two_sigma_h * n * c + w2h2 * c_prev) * r1 * RECIPROCALS[k];
+        c_prev = c;
+        c = next;
+        k += 1;
+        if (c.abs() < 1e-18 * h1.abs() && c_prev.abs() < 1e-18 * h1.abs()) || k > 60 {
+            break;
+        }
+    }
+    [g0, g1, h0, h1]
+}
+
+/// [`series`] of four modes at once, lane by lane the same operations (bit for bit): each lane
+/// stops where its own series would, the loop where the last one does.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn series4_avx(two_sigma_h: [f64; 4], w2h2: [f64; 4], h: f64) -> [[f64; 4]; 4] {
+    use std::arch::x86_64::*;
+    let ld = |x: &[f64; 4]| _mm256_loadu_pd(x.as_ptr());
+    let (tsh, w2, hv) = (ld(&two_sigma_h), ld(&w2h2), _mm256_set1_pd(h));
+    let sign = _mm256_set1_pd(-0.0);
+    let tiny = _mm256_set1_pd(1e-18);
+    let (mut c_prev, mut c) = (_mm256_setzero_pd(), hv);
+    let (mut g0, mut g1, mut h0, mut h1) = (
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+    );
+    // All ones: the lanes still summing.
+    let mut active = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    let pick = |on: __m256d, new: __m256d, old: __m256d| _mm256_blendv_pd(old, new, on);
+    let mut k = 1usize;
+    loop {
+        let n = _mm256_set1_pd(k as f64);
+        let (r1, r2) = (
+            _mm256_set1_pd(RECIPROCALS[k + 1]),
+            _mm256_set1_pd(RECIPROCALS[k + 2]),
+        );
+        let ch = _mm256_mul_pd(c, hv);
+        g0 = pick(active, _mm256_add_pd(g0, _mm256_mul_pd(ch, r2)), g0);
+        g1 = pick(
+            active,
+            _mm256_add_pd(g1, _mm256_mul_pd(_mm256_mul_pd(ch, r1), r2)),
+            g1,
+        );
+        h0 = pick(
+            active,
+            _mm256_add_pd(h0, _mm256_mul_pd(_mm256_mul_pd(n, c), r1)),
+            h0,
+        );
+        h1 = pick(active, _mm256_add_pd(h1, _mm256_mul_pd(c, r1)), h1);
+        let sum = _mm256_add_pd(
+            _mm256_mul_pd(_mm256_mul_pd(tsh, n), c),
+            _mm256_mul_pd(w2, c_prev),
+        );
+        let next = _mm256_mul_pd(
+            _mm256_mul_pd(_mm256_xor_pd(sum, sign), r1),
+            _mm256_set1_pd(RECIPROCALS[k]),
+        );
+        c_prev = pick(active, c, c_prev);
+        c = pick(active, next, c);
+        k += 1;
+        let bound = _mm256_mul_pd(tiny, _mm256_andnot_pd(sign, h1));
+        let done = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, c), bound),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, c_prev), bound),
+        );
+        active = _mm256_andnot_pd(done, active);
+        if _mm256_movemask_pd(active) == 0 || k > 60 {
+            break;
+        }
+    }
+    let st = |v: __m256d| {
+        let mut o = [0.0; 4];
+        _mm256_storeu_pd(o.as_mut_ptr(), v);
+        o
+    };
+    let (g0, g1, h0, h1) = (st(g0), st(g1), st(h0), st(h1));
+    std::array::from_fn(|i| [g0[i], g1[i], h0[i], h1[i]])
+}
+
 impl StepCoeffs {
     /// Coefficients for angular frequency `omega` [rad/s] (> 0), damping ratio `zeta`
     /// (0 ≤ ζ < 1) and step `h` [s] (≥ 0).
     pub fn new(omega: f64, zeta: f64, h: f64) -> Self {
+        match Self::unless_series(omega, zeta, h) {
+            Ok(c) => c,
+            Err((mut c, [two_sigma_h, w2h2])) => {
+                [c.g0, c.g1, c.h0, c.h1] = series(two_sigma_h, w2h2, h);
+                c
+            }
+        }
+    }
+
+    /// [`Self::new`] for every `omega` into `out` (as long), bit for bit; the Taylor series
+    /// of four modes at a time where `avx` says the CPU has AVX. No allocation.
+    pub fn new_many(omega: &[f64], zeta: f64, h: f64, out: &mut [StepCoeffs], avx: bool) {
+        // The modes whose series is due, with its arguments (at most 8 at once on the stack).
+        let mut due = [(0usize, [0.0f64; 2]); 8];
+        let mut pending = 0;
+        let n = omega.len().min(out.len());
+        for i in 0..n {
+            match Self::unless_series(omega[i], zeta, h) {
+                Ok(c) => out[i] = c,
+                Err((c, args)) => {
+                    out[i] = c;
+                    due[pending] = (i, args);
+                    pending += 1;
+                }
+            }
+            if pending == due.len() || (i + 1 == n && pending > 0) {
+                Self::sum_series(&due[..pending], h, out, avx);
+                pending = 0;
+            }
+        }
+    }
+
+    /// The series of the modes `due` (index, [2σh, ω²h²]) into their coefficients.
+    fn sum_series(due: &[(usize, [f64; 2])], h: f64, out: &mut [StepCoeffs], avx: bool) {
+        let mut rest = due;
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            while let Some((four, more)) = rest.split_first_chunk::<4>() {
+                let tsh = four.map(|d| d.1[0]);
+                let w2h2 = four.map(|d| d.1[1]);
+                // SAFETY: the caller checked that the CPU supports AVX.
+                let g = unsafe { series4_avx(tsh, w2h2, h) };
+                for (d, g) in four.iter().zip(g) {
+                    let o = &mut out[d.0];
+                    [o.g0, o.g1, o.h0, o.h1] = g;
+                }
+                rest = more;
+            }
+        }
+        let _ = avx;
+        for &(i, [two_sigma_h, w2h2]) in rest {
+            let o = &mut out[i];
+            [o.g0, o.g1, o.h0, o.h1] = series(two_sigma_h, w2h2, h);
+        }
+    }
+
+    /// The coefficients, or — below [`SERIES_BELOW`] in ωh — all but the Γ ones, with the
+    /// arguments of their series (2σh, ω²h²).
+    #[inline(always)]
+    fn unless_series(omega: f64, zeta: f64, h: f64) -> Result<Self, (Self, [f64; 2])> {
         let sigma = zeta * omega;
         let wd = omega * (1.0 - zeta * zeta).sqrt();
         let e = (-sigma * h).exp();
@@ -84,61 +245,34 @@ impl StepCoeffs {
         let b = e * sn / wd;
         let c = -omega * omega * b;
         let d = e * (cs - sigma / wd * sn);
-        let (g0, g1, h0, h1) = if omega * h >= SERIES_BELOW {
-            // Particular solution q_p = α + βτ of the linear forcing f0 + (f1 − f0)τ/h.
-            let w2 = omega * omega;
-            // α = f0/ω² − 2σ(f1 − f0)/(hω⁴), β = (f1 − f0)/(hω²)
-            let da_df0 = 1.0 / w2 + 2.0 * sigma / (h * w2 * w2);
-            let da_df1 = -2.0 * sigma / (h * w2 * w2);
-            let db_df0 = -1.0 / (h * w2);
-            let db_df1 = 1.0 / (h * w2);
-            // q(h) = a(q0 − α) + b(q̇0 − β) + α + βh ; q̇(h) = c(q0 − α) + d(q̇0 − β) + β
-            let (qa, qb) = (1.0 - a, h - b);
-            let (va, vb) = (-c, 1.0 - d);
-            (
-                qa * da_df0 + qb * db_df0,
-                qa * da_df1 + qb * db_df1,
-                va * da_df0 + vb * db_df0,
-                va * da_df1 + vb * db_df1,
-            )
-        } else {
-            // With r = h − τ: g0 = ∫₀ʰ G(r)·r/h dr, g1 = ∫₀ʰ G(r)(1 − r/h) dr, and h0, h1 the
-            // same with Ġ. Term n of G (c_n rⁿ) contributes c_n hⁿ⁺¹/(n+2), c_n hⁿ⁺¹/((n+1)(n+2)),
-            // n c_n hⁿ/(n+1) and c_n hⁿ/(n+1).
-            let (two_sigma_h, w2h2) = (2.0 * sigma * h, omega * omega * h * h);
-            // d_n = c_n·hⁿ; start at n = 1 with d₀ = 0, d₁ = h.
-            let (mut c_prev, mut c) = (0.0f64, h);
-            let (mut g0, mut g1, mut h0, mut h1) = (0.0, 0.0, 0.0, 0.0);
-            let mut k = 1usize;
-            loop {
-                // Reciprocals from the table: no division in the loop.
-                let (n, r1, r2) = (k as f64, RECIPROCALS[k + 1], RECIPROCALS[k + 2]);
-                let ch = c * h;
-                g0 += ch * r2;
-                g1 += ch * r1 * r2;
-                h0 += n * c * r1;
-                h1 += c * r1;
-                // (n+1)n·d_{n+1} = −2σ n h·d_n − ω²h²·d_{n−1}
-                let next = -(two_sigma_h * n * c + w2h2 * c_prev) * r1 * RECIPROCALS[k];
-                c_prev = c;
-                c = next;
-                k += 1;
-                if (c.abs() < 1e-18 * h1.abs() && c_prev.abs() < 1e-18 * h1.abs()) || k > 60 {
-                    break;
-                }
-            }
-            (g0, g1, h0, h1)
-        };
-        Self {
+        let free = Self {
             a,
             b,
             c,
             d,
-            g0,
-            g1,
-            h0,
-            h1,
+            ..Self::default()
+        };
+        let closed = omega * h >= SERIES_BELOW;
+        if !closed {
+            return Err((free, [2.0 * sigma * h, omega * omega * h * h]));
         }
+        // Particular solution q_p = α + βτ of the linear forcing f0 + (f1 − f0)τ/h.
+        let w2 = omega * omega;
+        // α = f0/ω² − 2σ(f1 − f0)/(hω⁴), β = (f1 − f0)/(hω²)
+        let da_df0 = 1.0 / w2 + 2.0 * sigma / (h * w2 * w2);
+        let da_df1 = -2.0 * sigma / (h * w2 * w2);
+        let db_df0 = -1.0 / (h * w2);
+        let db_df1 = 1.0 / (h * w2);
+        // q(h) = a(q0 − α) + b(q̇0 − β) + α + βh ; q̇(h) = c(q0 − α) + d(q̇0 − β) + β
+        let (qa, qb) = (1.0 - a, h - b);
+        let (va, vb) = (-c, 1.0 - d);
+        Ok(Self {
+            g0: qa * da_df0 + qb * db_df0,
+            g1: qa * da_df1 + qb * db_df1,
+            h0: va * da_df0 + vb * db_df0,
+            h1: va * da_df1 + vb * db_df1,
+            ..free
+        })
     }
 
     /// Advances `(q, q̇)` by one step with forcing `f0` at its start and `f1` at its end.
@@ -176,6 +310,40 @@ pub fn damped_response(omega: f64, zeta: f64, q0: f64, qd0: f64, f: f64, t: f64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `new_many` gives `new`'s coefficients bit for bit, with the four-lane series and
+    /// without, for modes on both sides of the series' threshold and steps from 0 to the
+    /// whole step, in groups of every size.
+    #[test]
+    fn many_modes_at_once_are_each_mode_alone_to_the_bit() {
+        let bits = |c: &StepCoeffs| [c.a, c.b, c.c, c.d, c.g0, c.g1, c.h0, c.h1].map(f64::to_bits);
+        let omegas: Vec<f64> = (0..13).map(|i| 40.0 * 2.1f64.powi(i)).collect();
+        let avx = crate::model::dynamics::cpu_has_avx();
+        let mut series_modes = 0;
+        for h in [0.0, 1e-9, 3.7e-7, 1.1e-5, 2.5e-5, 4.99e-5, 5e-5] {
+            for zeta in [0.0, 0.1, 0.35] {
+                for len in 1..=omegas.len() {
+                    for first in [0, omegas.len() - len] {
+                        let w = &omegas[first..first + len];
+                        series_modes += w.iter().filter(|&&w| w * h < SERIES_BELOW).count();
+                        for lanes in [false, avx] {
+                            let mut out = vec![StepCoeffs::default(); len];
+                            StepCoeffs::new_many(w, zeta, h, &mut out, lanes);
+                            for (w, o) in w.iter().zip(&out) {
+                                let one = StepCoeffs::new(*w, zeta, h);
+                                assert_eq!(
+                                    bits(o),
+                                    bits(&one),
+                                    "ω {w}, ζ {zeta}, h {h}, avx {lanes}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(series_modes > 1000, "the series is exercised");
+    }
 
     #[test]
     fn matches_closed_form_free_and_forced() {
