@@ -1876,22 +1876,26 @@ impl WhiskerSim {
         found
     }
 
-    /// [`Probe::distance`] of obstacle `i` from the rest shape placed at time `t` (negative
-    /// exactly when the whisker penetrates it); with `signed` false only its sign (±1).
-    fn gap_at(&mut self, scene: &Scene, i: usize, t: f64, signed: bool) -> f64 {
+    /// `f` of the probe of obstacle `i` against the rest shape placed at time `t`.
+    fn probe_at<R>(&mut self, scene: &Scene, i: usize, t: f64, f: impl FnOnce(&Probe) -> R) -> R {
         let b = self.base_state(scene, t);
         self.rest.placed(b.position, b.angle, &mut self.world);
-        let probe = Probe {
+        f(&Probe {
             obstacle: &scene.obstacles[i],
             world: &self.world,
             rest: &self.rest,
             t,
-        };
-        match signed {
+        })
+    }
+
+    /// [`Probe::distance`] of obstacle `i` from the rest shape placed at time `t` (negative
+    /// exactly when the whisker penetrates it); with `signed` false only its sign (±1).
+    fn gap_at(&mut self, scene: &Scene, i: usize, t: f64, signed: bool) -> f64 {
+        self.probe_at(scene, i, t, |probe| match signed {
             true => probe.distance(),
             false if probe.penetrates() => -1.0,
             false => 1.0,
-        }
+        })
     }
 
     /// The first touch of obstacle `i` between `lo` (clear, gap ≥ 0) and `hi` (penetrating,
@@ -1918,16 +1922,8 @@ impl WhiskerSim {
             let g = self.gap_at(scene, i, tm, signed);
             bracket.update(tm, g);
         }
-        let (lo, hi) = (bracket.lo, bracket.hi);
-        let b = self.base_state(scene, lo);
-        self.rest.placed(b.position, b.angle, &mut self.world);
-        let probe = Probe {
-            obstacle: &scene.obstacles[i],
-            world: &self.world,
-            rest: &self.rest,
-            t: lo,
-        };
-        (hi, probe.touch())
+        let touch = self.probe_at(scene, i, bracket.lo, |p| p.touch());
+        (bracket.hi, touch)
     }
 
     #[inline(never)]

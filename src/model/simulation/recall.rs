@@ -328,14 +328,26 @@ impl Recall {
         let key = exact_key(clamp, spec);
         sets.iter()
             .flat_map(|&s| s * WAYS..(s + 1) * WAYS)
-            .find(|&i| {
-                let t = &self.tags[i];
-                // The tag rules out (nearly) every other problem without reading its entry.
-                t.stamp != 0 && t.key == key && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD && {
-                    let e = &self.entries[t.slot as usize];
-                    same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
-                }
-            })
+            .find(|&i| self.way_holds(i, key, clamp, spec, &pred))
+    }
+
+    /// Whether way `i` holds the problem of `spec` at `clamp` (`key` its [`exact_key`]) and
+    /// its entry satisfies `pred`.
+    #[inline]
+    fn way_holds(
+        &self,
+        i: usize,
+        key: u64,
+        clamp: &Clamp,
+        spec: &ContactSpec,
+        pred: impl Fn(&Entry) -> bool,
+    ) -> bool {
+        let t = &self.tags[i];
+        // The tag rules out (nearly) every other problem without reading its entry.
+        t.stamp != 0 && t.key == key && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD && {
+            let e = &self.entries[t.slot as usize];
+            same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
+        }
     }
 
     /// The way that followed the last one the previous time, if it holds the problem of
@@ -350,16 +362,9 @@ impl Recall {
         spec: &ContactSpec,
         pred: impl Fn(&Entry) -> bool,
     ) -> Option<usize> {
-        let c = self.tags[self.last?].next;
-        let t = self.tags.get(c as usize)?;
-        let holds = t.stamp != 0
-            && t.key == exact_key(clamp, spec)
-            && (t.angle - clamp.angle).abs() <= ANGLE_TOL_RAD
-            && {
-                let e = &self.entries[t.slot as usize];
-                same_base(&e.clamp, clamp) && same_contact(&e.spec, spec) && pred(e)
-            };
-        holds.then_some(c as usize)
+        let c = self.tags[self.last?].next as usize;
+        (c < self.tags.len() && self.way_holds(c, exact_key(clamp, spec), clamp, spec, pred))
+            .then_some(c)
     }
 
     /// Way `i` is the one looked up or stored now: it follows the last one.
