@@ -401,6 +401,24 @@ impl RestPolyline {
                 .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]]),
         );
     }
+
+    /// [`Probe::distance`] of `obstacle` from this shape placed at `base`, `angle`, if it is a
+    /// wall: the operations of [`Self::placed`] and then the probe's, point by point, without
+    /// writing the placed points (a free whisker near a wall is checked every step or so).
+    pub fn wall_distance(&self, base: V2, angle: f64, obstacle: &Obstacle, t: f64) -> Option<f64> {
+        let Shape::Wall { point, normal } = &obstacle.shape else {
+            return None;
+        };
+        let (s, c) = angle.sin_cos();
+        let off = obstacle.offset(t);
+        Some(
+            self.points
+                .iter()
+                .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]])
+                .map(|p| wall_gap(sub(p, off), *point, *normal))
+                .fold(f64::INFINITY, f64::min),
+        )
+    }
 }
 
 /// Signed distance of `q` (in the wall's own frame, its motion taken out) to the wall through
@@ -690,6 +708,30 @@ fn segments_cross(p0: V2, p1: V2, q0: V2, q1: V2) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A wall's distance without placing the shape is the probe's on the placed shape, to the
+    /// bit (moving walls, both sides, a curved shape); other obstacles are left to the probe.
+    #[test]
+    fn a_walls_distance_needs_no_placed_shape() {
+        let rest = RestPolyline::new(30.0, 0.03, 96);
+        let mut world = Vec::new();
+        let mut wall = Obstacle::wall([0.004, 0.012], [-0.6, -0.8], 0.3).unwrap();
+        wall.velocity = [1e-3, -2e-3];
+        for (k, angle) in [-1.2, -0.3, 0.0, 0.41, 1.3].into_iter().enumerate() {
+            let (base, t) = ([1e-3 * k as f64, -2e-3], 0.1 * k as f64);
+            rest.placed(base, angle, &mut world);
+            let probe = Probe {
+                obstacle: &wall,
+                world: &world,
+                rest: &rest,
+                t,
+            };
+            let fused = rest.wall_distance(base, angle, &wall, t).unwrap();
+            assert_eq!(fused.to_bits(), probe.distance().to_bits(), "angle {angle}");
+        }
+        let pole = Obstacle::circle([0.0, 0.02], 5e-4, 0.3).unwrap();
+        assert_eq!(rest.wall_distance([0.0, 0.0], 0.0, &pole, 0.0), None);
+    }
 
     #[test]
     fn polygon_orientation_and_convexity() {

@@ -1793,7 +1793,9 @@ impl WhiskerSim {
         while next_check <= t_end {
             let tc = next_check.max(t);
             let b = self.base_state(scene, tc);
-            self.rest.placed(b.position, b.angle, &mut self.world);
+            // The rest shape is placed only for obstacles other than walls (whose distance
+            // needs no placed points), once.
+            let mut placed = false;
             let mut dmin = f64::INFINITY;
             let (mut hit, mut hit_gap) = (None, 0.0);
             for (i, o) in scene.obstacles.iter().enumerate() {
@@ -1805,13 +1807,22 @@ impl WhiskerSim {
                     dmin = dmin.min(coarse);
                     continue;
                 }
-                let probe = Probe {
-                    obstacle: o,
-                    world: &self.world,
-                    rest: &self.rest,
-                    t: tc,
+                let d = match self.rest.wall_distance(b.position, b.angle, o, tc) {
+                    Some(d) => d,
+                    None => {
+                        if !placed {
+                            self.rest.placed(b.position, b.angle, &mut self.world);
+                            placed = true;
+                        }
+                        Probe {
+                            obstacle: o,
+                            world: &self.world,
+                            rest: &self.rest,
+                            t: tc,
+                        }
+                        .distance()
+                    }
                 };
-                let d = probe.distance();
                 if ignore == Some(i) {
                     if d > 0.0 {
                         ignore = None;
