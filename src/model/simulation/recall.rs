@@ -310,9 +310,11 @@ impl Recall {
     }
 
     /// The entry, among those that may hold the problem of `spec` at `clamp` (its angle's
-    /// sets, within the tolerance either side), for that problem that also satisfies `pred`.
+    /// sets, within the tolerance either side; `key` its [`exact_key`]), for that problem that
+    /// also satisfies `pred`.
     fn find(
         &self,
+        key: u64,
         clamp: &Clamp,
         spec: &ContactSpec,
         pred: impl Fn(&Entry) -> bool,
@@ -325,7 +327,6 @@ impl Recall {
         let hi = self.set_of(clamp.angle + ANGLE_TOL_RAD, parts);
         let sets = [lo, hi];
         let sets = if lo == hi { &sets[..1] } else { &sets[..] };
-        let key = exact_key(clamp, spec);
         sets.iter()
             .flat_map(|&s| s * WAYS..(s + 1) * WAYS)
             .find(|&i| self.way_holds(i, key, clamp, spec, &pred))
@@ -358,13 +359,13 @@ impl Recall {
     /// in the neighbouring bin of surface position: answers as good, by the same tests.
     fn predicted(
         &self,
+        key: u64,
         clamp: &Clamp,
         spec: &ContactSpec,
         pred: impl Fn(&Entry) -> bool,
     ) -> Option<usize> {
         let c = self.tags[self.last?].next as usize;
-        (c < self.tags.len() && self.way_holds(c, exact_key(clamp, spec), clamp, spec, pred))
-            .then_some(c)
+        (c < self.tags.len() && self.way_holds(c, key, clamp, spec, pred)).then_some(c)
     }
 
     /// Way `i` is the one looked up or stored now: it follows the last one.
@@ -393,9 +394,10 @@ impl Recall {
                     Err(_) => !e.continued || continued,
                 }
         };
+        let key = exact_key(clamp, spec);
         let i = self
-            .predicted(clamp, spec, answers)
-            .or_else(|| self.find(clamp, spec, answers))?;
+            .predicted(key, clamp, spec, answers)
+            .or_else(|| self.find(key, clamp, spec, answers))?;
         self.clock += 1;
         self.follow(i);
         // Used again: the last to be replaced.
@@ -461,7 +463,9 @@ impl Recall {
         // Usually the entry just recalled or stored (the same test as the search's).
         let i = match self.last {
             Some(i) if holds(&self.entries[self.tags[i].slot as usize]) => i,
-            _ => self.find(clamp, spec, |e| e.sol.as_ref().is_ok_and(|sol| sol.x == *x))?,
+            _ => self.find(exact_key(clamp, spec), clamp, spec, |e| {
+                e.sol.as_ref().is_ok_and(|sol| sol.x == *x)
+            })?,
         };
         Some(&mut self.entries[self.tags[i].slot as usize])
     }
