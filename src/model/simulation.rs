@@ -2289,7 +2289,7 @@ impl WhiskerSim {
             Err(failed) => {
                 // Close in from the last good knot on where the branch ends.
                 st.b = st.a;
-                self.locate_failure(scene, ta, tb, &failed);
+                self.locate_failure(scene, tb, &failed);
             }
         }
     }

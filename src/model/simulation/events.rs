@@ -234,20 +234,14 @@ impl WhiskerSim {
         Some((lo.t, lo))
     }
 
-    /// The solve failed somewhere in (ta, tb] (`failed` at tb): find the last good time, to
-    /// [`FOLD_TIME_TOL_S`], and snap there. A contact inside the whisker mostly ends by leaving
+    /// The solve failed somewhere after the last good knot a, by tb (`failed` there): find the
+    /// last good time, to [`FOLD_TIME_TOL_S`], and snap there. A contact inside the whisker mostly ends by leaving
     /// it past the tip: the solves fail once σ_c passes it. How far σ_c is from that edge is
     /// known at each good knot and at each failure that left the whisker, and smooth in time:
     /// regula falsi on it ([`Bracket`]) finds the end in a few solves. Other failures give a
     /// side only (bisection), as does a contact at the tip; two steps in a row that do not
     /// halve the bracket are followed by a bisection.
-    pub(super) fn locate_failure(
-        &mut self,
-        scene: &Scene,
-        ta: f64,
-        tb: f64,
-        failed: &StaticsError,
-    ) {
+    pub(super) fn locate_failure(&mut self, scene: &Scene, tb: f64, failed: &StaticsError) {
         let Phase::Contact(mut st) = self.phase else {
             return;
         };
@@ -312,7 +306,6 @@ impl WhiskerSim {
                 0
             };
         }
-        let _ = ta;
         st.b = lo;
         st.pending = Some(EV_FOLD);
         self.phase = Phase::Contact(st);
