@@ -2376,7 +2376,10 @@ impl WhiskerSim {
             TipCondition::Pinned => &self.bank.pinned_ladder,
             _ => &self.bank.clamped_ladder,
         };
-        let mut target = ladder.nearest(eps);
+        let mut target = match self.node {
+            Some(k) => ladder.nearest_from(k, eps),
+            None => ladder.nearest(eps),
+        };
         // Hysteresis: a neighbouring node must be closer than the current one by half the
         // tolerance, or a contact resting near a midpoint between nodes would switch back and
         // forth (each switch a truncated projection).

@@ -174,6 +174,12 @@ impl ModeTable {
         inv_logit(self.u_lo + k.min(self.nodes - 1) as f64 * self.du).clamp(self.lo, self.hi)
     }
 
+    /// ε halfway (in ln(ε/(1−ε))) between nodes `k` and `k + 1`: where
+    /// [`Self::nearest_node`] turns from one to the other.
+    pub fn node_boundary(&self, k: usize) -> f64 {
+        inv_logit(self.u_lo + (k as f64 + 0.5) * self.du)
+    }
+
     /// The node nearest to `eps` in ln(ε/(1−ε)) (the end nodes beyond the range).
     pub fn nearest_node(&self, eps: f64) -> usize {
         let eps = eps.clamp(self.lo, self.hi);

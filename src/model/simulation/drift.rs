@@ -157,6 +157,8 @@ pub struct DriftLadder {
     /// that a climb runs over contiguous new modes); `down[k]`: k + 1 → k.
     up: Vec<f64>,
     down: Vec<f64>,
+    /// `bounds[k]`: ε halfway between nodes k and k + 1 (what [`Self::nearest_from`] walks).
+    bounds: Vec<f64>,
     /// The CPU runs AVX (detected once, when the ladder is built).
     avx: bool,
 }
@@ -192,6 +194,9 @@ impl DriftLadder {
                 }
             }
         }
+        let bounds = (0..nodes.saturating_sub(1))
+            .map(|k| table.node_boundary(k))
+            .collect();
         Ok(Self {
             table: table.clone(),
             n,
@@ -199,6 +204,7 @@ impl DriftLadder {
             proj,
             up,
             down,
+            bounds,
             avx: cpu_has_avx(),
         })
     }
@@ -223,6 +229,20 @@ impl DriftLadder {
         self.table.nearest_node(eps)
     }
 
+    /// [`Self::nearest`], walking from node `k` (a contact drifts by a node or two at a time:
+    /// a comparison per node instead of a logarithm).
+    #[inline]
+    pub fn nearest_from(&self, k: usize, eps: f64) -> usize {
+        let mut k = k.min(self.bounds.len());
+        while k < self.bounds.len() && eps >= self.bounds[k] {
+            k += 1;
+        }
+        while k > 0 && eps < self.bounds[k - 1] {
+            k -= 1;
+        }
+        k
+    }
+
     /// ε of node `k`.
     pub fn eps(&self, k: usize) -> f64 {
         self.bases[k].eps
@@ -244,7 +264,9 @@ impl DriftLadder {
     pub fn climb(&self, from: usize, to: usize, state: &mut ModalState, scratch: &mut ModalState) {
         let n = self.n;
         debug_assert_eq!(state.len(), n);
-        scratch.resize(n);
+        if scratch.len() != n {
+            scratch.resize(n);
+        }
         let mut k = from;
         while k != to {
             let (m, next) = if to > k {
@@ -384,6 +406,17 @@ mod tests {
                 1.0
             };
             assert!(lo < eps + 1e-12 && eps < hi + 1e-12, "{eps}: node {k}");
+        }
+        // Walking from any node finds the same node, away from the halfway points.
+        for eps in (0..=200).map(|i| 0.05 + 0.6 * i as f64 / 200.0) {
+            let k = l.nearest(eps);
+            let b = &l.bounds;
+            if b.iter().any(|&m| (m - eps).abs() < 1e-12) {
+                continue;
+            }
+            for from in [0, k.saturating_sub(3), k, k + 2, l.nodes() - 1] {
+                assert_eq!(l.nearest_from(from, eps), k, "{eps} from {from}");
+            }
         }
         // Projections at a node are those of its basis.
         let mut p = ShapeProjections::with_capacity(8);
