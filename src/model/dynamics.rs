@@ -324,9 +324,9 @@ impl Propagator {
                 as usize;
             let part = &steps[done..(done + until_flush).min(steps.len())];
             take(self, state, part);
-            for _ in part {
-                self.count_step(state);
-            }
+            // `count_step` per step: the part ends at the flush at the latest, so only its last
+            // step can reach it.
+            self.count_steps(state, part.len() as u32);
             done += part.len();
         }
     }
@@ -365,7 +365,14 @@ impl Propagator {
     /// Flushes tiny amplitudes every [`propagator::FLUSH_EVERY`] steps.
     #[inline]
     fn count_step(&mut self, state: &mut ModalState) {
-        self.since_flush += 1;
+        self.count_steps(state, 1);
+    }
+
+    /// [`Self::count_step`] for `steps` steps that reach the flush, if at all, at their last.
+    #[inline]
+    fn count_steps(&mut self, state: &mut ModalState, steps: u32) {
+        self.since_flush += steps;
+        debug_assert!(self.since_flush <= propagator::FLUSH_EVERY);
         if self.since_flush >= propagator::FLUSH_EVERY {
             self.since_flush = 0;
             for v in state.q.iter_mut().chain(state.qd.iter_mut()) {
