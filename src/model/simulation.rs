@@ -1328,7 +1328,8 @@ impl WhiskerSim {
             let Some(c) = self.step_cubics().copied() else {
                 return done;
             };
-            let clamped = self.basis.condition == TipCondition::Clamped;
+            let cond = self.basis.condition;
+            let clamped = cond == TipCondition::Clamped;
             let [m1_d, m1_a] = self.proj.m1;
             let (eps_basis, tol) = (self.basis.eps, self.params.drift_tolerance);
             let drift_here = drifts && self.basis.condition != TipCondition::Free;
@@ -1347,7 +1348,8 @@ impl WhiskerSim {
                 }
                 self.run_accel[k] = [tick.drive_end.accel, ddd, ar];
                 k += 1;
-                if drift_here && (1.0 - c.sigma.value(t1) - eps_basis).abs() > tol {
+                let eps = 1.0 - c.sigma.value(t1);
+                if drift_here && (eps - eps_basis).abs() > tol && self.drift_changes(cond, eps) {
                     drift_after = true;
                     break;
                 }
@@ -2365,6 +2367,50 @@ impl WhiskerSim {
         }
     }
 
+    /// The drift ladder of tip condition `cond` (pinned or clamped).
+    #[inline]
+    fn ladder(&self, cond: TipCondition) -> &DriftLadder {
+        match cond {
+            TipCondition::Pinned => &self.bank.pinned_ladder,
+            _ => &self.bank.clamped_ladder,
+        }
+    }
+
+    /// The node of `ladder` a drift to `eps` goes to: the nearest one, but for hysteresis — a
+    /// neighbouring node must be closer than the current one by half the tolerance, or a
+    /// contact resting near a midpoint between nodes would switch back and forth (each switch
+    /// a truncated projection).
+    #[inline]
+    fn drift_target(&self, ladder: &DriftLadder, eps: f64) -> usize {
+        let Some(k) = self.node else {
+            return ladder.nearest(eps);
+        };
+        let target = ladder.nearest_from(k, eps);
+        if target != k
+            && (eps - ladder.eps(target)).abs() + 0.5 * self.params.drift_tolerance
+                >= (eps - ladder.eps(k)).abs()
+        {
+            k
+        } else {
+            target
+        }
+    }
+
+    /// Whether [`Self::drift`] to `eps` would change anything: move the basis, or flag ε
+    /// outside the mode table. Within the hysteresis band past the tolerance it does not,
+    /// and a run of whole steps goes on through it.
+    #[inline]
+    fn drift_changes(&self, cond: TipCondition, eps: f64) -> bool {
+        let (lo, hi) = self.bank.pinned.range();
+        let ladder = self.ladder(cond);
+        match self.node {
+            Some(k) if (lo..=hi).contains(&eps) && ladder.modes() == self.basis.len() => {
+                self.drift_target(ladder, eps) != k
+            }
+            _ => true,
+        }
+    }
+
     /// [`Self::maybe_drift`] past the tolerance: to the node nearest `eps`.
     #[inline(never)]
     fn drift(&mut self, scene: &Scene, cond: TipCondition, eps: f64) {
@@ -2372,25 +2418,13 @@ impl WhiskerSim {
         if !(lo..=hi).contains(&eps) {
             self.flags |= flag::OUTSIDE_TABLE;
         }
+        // The ladder borrowed from the bank's field (not through `self`): the state is
+        // written while it is read.
         let ladder = match cond {
             TipCondition::Pinned => &self.bank.pinned_ladder,
             _ => &self.bank.clamped_ladder,
         };
-        let mut target = match self.node {
-            Some(k) => ladder.nearest_from(k, eps),
-            None => ladder.nearest(eps),
-        };
-        // Hysteresis: a neighbouring node must be closer than the current one by half the
-        // tolerance, or a contact resting near a midpoint between nodes would switch back and
-        // forth (each switch a truncated projection).
-        if let Some(k) = self.node {
-            if target != k
-                && (eps - ladder.eps(target)).abs() + 0.5 * self.params.drift_tolerance
-                    >= (eps - ladder.eps(k)).abs()
-            {
-                target = k;
-            }
-        }
+        let target = self.drift_target(ladder, eps);
         match self.node {
             _ if ladder.modes() != self.basis.len() => {
                 self.change_basis(cond, eps, &QsJump::default());
