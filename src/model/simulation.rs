@@ -2380,7 +2380,7 @@ impl WhiskerSim {
     /// neighbouring node must be closer than the current one by half the tolerance, or a
     /// contact resting near a midpoint between nodes would switch back and forth (each switch
     /// a truncated projection).
-    #[inline]
+    #[inline(always)]
     fn drift_target(&self, ladder: &DriftLadder, eps: f64) -> usize {
         let Some(k) = self.node else {
             return ladder.nearest(eps);
@@ -2399,7 +2399,7 @@ impl WhiskerSim {
     /// Whether [`Self::drift`] to `eps` would change anything: move the basis, or flag ε
     /// outside the mode table. Within the hysteresis band past the tolerance it does not,
     /// and a run of whole steps goes on through it.
-    #[inline]
+    #[inline(always)]
     fn drift_changes(&self, cond: TipCondition, eps: f64) -> bool {
         let (lo, hi) = self.bank.pinned.range();
         let ladder = self.ladder(cond);
