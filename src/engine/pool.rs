@@ -1,10 +1,13 @@
-//! A fork–join pool of persistent worker threads for the physics: `run(job)` calls `job(k)` for
-//! every lane k = 0..lanes (lane 0 on the caller) and returns when all are done. No allocation,
-//! no lock: a job is published through an epoch counter, idle workers spin briefly and then park,
-//! completion is an atomic countdown.
+//! A fork–join pool of persistent worker threads for the physics: `run(job)` calls `job(0)` on
+//! the caller and offers `job(k)` to the worker of every other lane k, and returns when each
+//! worker has either run its call or was too late to start it. A job therefore claims its work
+//! from a shared counter (whichever lanes run, all of it gets done); a worker that a sleeping
+//! CPU wakes late no longer holds up the batch (the caller does the work and withdraws the
+//! offer). No allocation, no lock: a job is published through an epoch counter, idle workers
+//! spin briefly and then park, and each worker's offer is one atomic state.
 
 use std::cell::UnsafeCell;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::thread::{JoinHandle, Thread};
 use std::time::Duration;
@@ -12,19 +15,27 @@ use std::time::Duration;
 /// A job: called once per lane with the lane index.
 type Job = dyn Fn(usize) + Sync;
 
+/// A worker's offer: none (or withdrawn, or done).
+const IDLE: u8 = 0;
+/// A job is offered to the worker.
+const OFFERED: u8 = 1;
+/// The worker took the offer and runs the job.
+const RUNNING: u8 = 2;
+
 struct Shared {
     /// Incremented to publish a job.
     epoch: AtomicU64,
-    /// Workers still running the current job.
-    pending: AtomicUsize,
+    /// Per worker (lane k at k − 1): [`IDLE`], [`OFFERED`] or [`RUNNING`].
+    offers: Box<[AtomicU8]>,
     stop: AtomicBool,
-    /// The current job, valid while `pending > 0` (written before the epoch is published).
+    /// The current job, valid while an offer is out (written before the offers).
     job: UnsafeCell<Option<*const Job>>,
 }
 
-// SAFETY: `job` is written only by the thread that owns the pool, before it publishes a new
-// epoch (Release), and read by workers after they observe that epoch (Acquire); the pointee is
-// kept alive by `Pool::run`, which does not return before every worker has finished with it.
+// SAFETY: `job` is written only by the thread that owns the pool, while every offer is IDLE,
+// before it makes the offers (Release); a worker reads it only after taking an offer
+// (OFFERED → RUNNING, Acquire). The pointee is kept alive by `Pool::run`, which does not
+// return while any offer is OFFERED or RUNNING.
 unsafe impl Sync for Shared {}
 unsafe impl Send for Shared {}
 
@@ -45,7 +56,7 @@ impl Pool {
     pub fn new(lanes: usize) -> std::io::Result<Self> {
         let shared = Arc::new(Shared {
             epoch: AtomicU64::new(0),
-            pending: AtomicUsize::new(0),
+            offers: (1..lanes.max(1)).map(|_| AtomicU8::new(IDLE)).collect(),
             stop: AtomicBool::new(false),
             job: UnsafeCell::new(None),
         });
@@ -72,9 +83,11 @@ impl Pool {
         self.handles.len() + 1
     }
 
-    /// Runs `job(k)` for every lane and returns when all have returned. A panic in any lane's
-    /// job aborts the process (the physics state would be torn, and other lanes may still be
-    /// using the job's borrowed data).
+    /// Runs `job(0)` here and offers `job(k)` to the other lanes' workers; returns when each
+    /// worker has returned from its call or had not started it when `job(0)` returned (the
+    /// offer is then withdrawn: that lane's call never happens). A panic in any lane's job
+    /// aborts the process (the physics state would be torn, and other lanes may still be using
+    /// the job's borrowed data).
     pub fn run(&mut self, job: &(dyn Fn(usize) + Sync)) {
         if self.handles.is_empty() {
             job(0);
@@ -84,22 +97,32 @@ impl Pool {
         let ptr: *const Job =
             unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static Job>(job) };
         unsafe { *self.shared.job.get() = Some(ptr) };
-        self.shared
-            .pending
-            .store(self.handles.len(), Ordering::Relaxed);
+        for o in self.shared.offers.iter() {
+            o.store(OFFERED, Ordering::Release);
+        }
         self.shared.epoch.fetch_add(1, Ordering::Release);
         for t in &self.threads {
             t.unpark();
         }
         let mine = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job(0)));
-        let mut spins = 0u32;
-        while self.shared.pending.load(Ordering::Acquire) != 0 {
-            spins += 1;
-            if spins < 20_000 {
-                std::hint::spin_loop();
-            } else {
-                // A worker was descheduled: give the core back instead of burning a time slice.
-                std::thread::yield_now();
+        for o in self.shared.offers.iter() {
+            // Withdrawn if not taken yet (the worker is still waking up: its share of the work
+            // was claimed here); else wait for the worker to finish.
+            if o.compare_exchange(OFFERED, IDLE, Ordering::Acquire, Ordering::Acquire)
+                .is_ok()
+            {
+                continue;
+            }
+            let mut spins = 0u32;
+            while o.load(Ordering::Acquire) != IDLE {
+                spins += 1;
+                if spins < 20_000 {
+                    std::hint::spin_loop();
+                } else {
+                    // A worker was descheduled mid-job: give the core back instead of burning a
+                    // time slice.
+                    std::thread::yield_now();
+                }
             }
         }
         if mine.is_err() {
@@ -123,6 +146,7 @@ impl Drop for Pool {
 }
 
 fn worker(sh: &Shared, lane: usize) {
+    let offer = &sh.offers[lane - 1];
     let mut seen = 0u64;
     loop {
         // Wait for a new epoch: spin a little (batches follow each other closely when running
@@ -143,34 +167,73 @@ fn worker(sh: &Shared, lane: usize) {
         if sh.stop.load(Ordering::Acquire) {
             return;
         }
-        // SAFETY: the epoch was published after the job was stored; the caller waits for us.
-        let job = unsafe { (*sh.job.get()).expect("a job is published with its epoch") };
+        // Too late (the caller withdrew the offer and did the work): wait for the next one.
+        if offer
+            .compare_exchange(OFFERED, RUNNING, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            continue;
+        }
+        // SAFETY: the job was stored before the offer we took; the caller waits for us.
+        let job = unsafe { (*sh.job.get()).expect("a job is published with its offer") };
         let result =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| unsafe { (*job)(lane) }));
         if result.is_err() {
             eprintln!("whisker-emu: a physics worker panicked; aborting");
             std::process::abort();
         }
-        sh.pending.fetch_sub(1, Ordering::Release);
+        offer.store(IDLE, Ordering::Release);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::atomic::AtomicUsize;
 
+    /// Jobs that claim their items from a counter, as the stepper's do: every item of every
+    /// job is done exactly once and before `run` returns, whichever lanes took their offer;
+    /// the caller's lane runs every job, a worker's at most every job.
     #[test]
-    fn every_lane_runs_once_per_job() {
+    fn every_item_is_done_once_whichever_lanes_run() {
+        const ITEMS: usize = 64;
+        const JOBS: usize = 2000;
         let mut pool = Pool::new(3).unwrap();
         assert_eq!(pool.lanes(), 3);
-        let hits: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
-        for _ in 0..1000 {
+        let runs: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
+        let done: Vec<AtomicUsize> = (0..ITEMS).map(|_| AtomicUsize::new(0)).collect();
+        for j in 0..JOBS {
+            let next = AtomicUsize::new(0);
             pool.run(&|k| {
-                hits[k].fetch_add(1, Ordering::Relaxed);
+                runs[k].fetch_add(1, Ordering::Relaxed);
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= ITEMS {
+                        break;
+                    }
+                    done[i].fetch_add(1, Ordering::Relaxed);
+                }
             });
+            for (i, d) in done.iter().enumerate() {
+                assert_eq!(d.load(Ordering::Relaxed), j + 1, "item {i} of job {j}");
+            }
         }
-        for h in &hits {
-            assert_eq!(h.load(Ordering::Relaxed), 1000);
+        assert_eq!(runs[0].load(Ordering::Relaxed), JOBS);
+        for r in &runs[1..] {
+            assert!(r.load(Ordering::Relaxed) <= JOBS);
         }
+    }
+
+    /// A pool of one lane runs every job on the caller.
+    #[test]
+    fn one_lane_runs_on_the_caller() {
+        let mut pool = Pool::new(1).unwrap();
+        let me = std::thread::current().id();
+        let ran = AtomicUsize::new(0);
+        pool.run(&|k| {
+            assert_eq!((k, std::thread::current().id()), (0, me));
+            ran.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(ran.load(Ordering::Relaxed), 1);
     }
 }

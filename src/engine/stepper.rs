@@ -54,7 +54,8 @@ impl Lanes {
 }
 
 // SAFETY: lanes access disjoint indices (claimed through `next`), and `Pool::run` returns only
-// when all are done.
+// when every lane that started is done (a lane whose worker was late never starts: the lanes
+// that run claim all the whiskers between them).
 unsafe impl Sync for Lanes {}
 
 // The lanes hand `&mut WhiskerSim` to other threads.
