@@ -232,6 +232,15 @@ pub struct ModeBank {
 }
 
 impl ModeBank {
+    /// The drift ladder of tip condition `cond` (pinned, or clamped otherwise).
+    #[inline]
+    pub(crate) fn ladder(&self, cond: TipCondition) -> &DriftLadder {
+        match cond {
+            TipCondition::Pinned => &self.pinned_ladder,
+            _ => &self.clamped_ladder,
+        }
+    }
+
     /// Tables over ε ∈ [lo, 0.95] (lo = the smallest tip ratio) and free modes for each tip
     /// ratio, `n` modes.
     pub fn new(tip_ratios: &[f64], n: usize) -> Result<Self, ModeError> {
@@ -1332,7 +1341,7 @@ impl WhiskerSim {
             let clamped = cond == TipCondition::Clamped;
             let [m1_d, m1_a] = self.proj.m1;
             let (eps_basis, tol) = (self.basis.eps, self.params.drift_tolerance);
-            let drift_here = drifts && self.basis.condition != TipCondition::Free;
+            let drift_here = drifts && cond != TipCondition::Free;
             let (mut k, mut drift_after) = (0, false);
             for tick in ticks[done..].iter().take(CONTACT_RUN) {
                 if !(whole(tick) && self.f_valid) {
@@ -2367,15 +2376,6 @@ impl WhiskerSim {
         }
     }
 
-    /// The drift ladder of tip condition `cond` (pinned or clamped).
-    #[inline]
-    fn ladder(&self, cond: TipCondition) -> &DriftLadder {
-        match cond {
-            TipCondition::Pinned => &self.bank.pinned_ladder,
-            _ => &self.bank.clamped_ladder,
-        }
-    }
-
     /// The node of `ladder` a drift to `eps` goes to: the nearest one, but for hysteresis — a
     /// neighbouring node must be closer than the current one by half the tolerance, or a
     /// contact resting near a midpoint between nodes would switch back and forth (each switch
@@ -2402,7 +2402,7 @@ impl WhiskerSim {
     #[inline(always)]
     fn drift_changes(&self, cond: TipCondition, eps: f64) -> bool {
         let (lo, hi) = self.bank.pinned.range();
-        let ladder = self.ladder(cond);
+        let ladder = self.bank.ladder(cond);
         match self.node {
             Some(k) if (lo..=hi).contains(&eps) && ladder.modes() == self.basis.len() => {
                 self.drift_target(ladder, eps) != k
@@ -2418,12 +2418,9 @@ impl WhiskerSim {
         if !(lo..=hi).contains(&eps) {
             self.flags |= flag::OUTSIDE_TABLE;
         }
-        // The ladder borrowed from the bank's field (not through `self`): the state is
-        // written while it is read.
-        let ladder = match cond {
-            TipCondition::Pinned => &self.bank.pinned_ladder,
-            _ => &self.bank.clamped_ladder,
-        };
+        // Borrowed from the bank's field (not through `self`): the state is written while it
+        // is read.
+        let ladder = self.bank.ladder(cond);
         let target = self.drift_target(ladder, eps);
         match self.node {
             _ if ladder.modes() != self.basis.len() => {
