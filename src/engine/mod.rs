@@ -3,6 +3,7 @@
 //! carry them to outlet threads ([`frame`]), commands ([`command`]), and the loop that ties
 //! them together ([`run`]).
 
+pub mod claims;
 pub mod clock;
 pub mod command;
 pub mod frame;

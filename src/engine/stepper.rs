@@ -4,9 +4,9 @@
 //! boundaries. Whiskers are spread over the lanes of a [`Pool`]; each whisker's arithmetic is
 //! the same whatever the lane, so the frames are bit-identical for any number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
+use crate::engine::claims::Claims;
 use crate::engine::command::{Command, Refusal, Validator};
 use crate::engine::pool::Pool;
 use crate::model::drive::{BaseMotion, Setpoint};
@@ -15,45 +15,20 @@ use crate::model::simulation::drive_grid::DriveGrid;
 use crate::model::simulation::{ModeBank, Scene, Tick, WhiskerSample, WhiskerSim};
 use crate::scenario::Built;
 
-/// Raw access to the per-whisker arrays for the lanes. Lanes claim whiskers one at a time
-/// from a shared counter over `order` (each index is claimed exactly once per batch), so that
-/// a whisker with a costly event does not hold up the whiskers queued behind it on its lane.
+/// Raw access to the per-whisker arrays for the lanes. Each lane steps the whiskers of its own
+/// share of `order` and then helps with the others' ([`Claims`]: each position is claimed
+/// exactly once per batch), so that a whisker with a costly event does not hold up the
+/// whiskers queued behind it on its lane.
 struct Lanes {
     sims: *mut WhiskerSim,
     work: *mut WhiskerSample,
     events: *mut u32,
     flags: *mut u32,
     order: *const usize,
-    next: *const AtomicUsize,
-    n: usize,
-    /// Whiskers in contact (the first of `order`): claimed one at a time.
-    in_contact: usize,
-    lanes: usize,
+    claims: *const Claims,
 }
 
-impl Lanes {
-    /// Claims the next positions of `order`: one whisker in contact, or a share of the free
-    /// ones that shrinks as they run out (fewer claims on the shared counter, still balanced).
-    fn claim(&self, next: &AtomicUsize) -> std::ops::Range<usize> {
-        let mut cur = next.load(Ordering::Relaxed);
-        loop {
-            if cur >= self.n {
-                return 0..0;
-            }
-            let len = if cur < self.in_contact {
-                1
-            } else {
-                ((self.n - cur) / (2 * self.lanes)).max(1)
-            };
-            match next.compare_exchange_weak(cur, cur + len, Ordering::Relaxed, Ordering::Relaxed) {
-                Ok(_) => return cur..cur + len,
-                Err(now) => cur = now,
-            }
-        }
-    }
-}
-
-// SAFETY: lanes access disjoint indices (claimed through `next`), and `Pool::run` returns only
+// SAFETY: lanes access disjoint indices (claimed through `claims`), and `Pool::run` returns only
 // when every lane that started is done (a lane whose worker was late never starts: the lanes
 // that run claim all the whiskers between them).
 unsafe impl Sync for Lanes {}
@@ -80,11 +55,12 @@ pub struct Stepper {
     frame: Vec<WhiskerSample>,
     events: Vec<u32>,
     flags: Vec<u32>,
-    /// The order in which the lanes claim whiskers: those in contact at the last batch first
-    /// (their steps cost most), then the free ones.
+    /// The order in which the lanes claim whiskers: within each lane's share (a fixed range of
+    /// whisker indices), those in contact at the last batch first (their steps cost most, and
+    /// another lane helping out takes from the back), then the free ones.
     order: Vec<usize>,
-    /// The next position of `order` to claim.
-    next: AtomicUsize,
+    /// Which positions of `order` are claimed.
+    claims: Claims,
     /// Drives replaced by commands, kept so that they are freed off the physics thread.
     retired: Vec<crate::model::drive::Drive>,
     /// Drive limits for commands that take the drive over.
@@ -133,7 +109,7 @@ impl Stepper {
             events: vec![0; n],
             flags: vec![0; n],
             order: (0..n).collect(),
-            next: AtomicUsize::new(0),
+            claims: Claims::new(lanes),
             pool: Pool::new(lanes)?,
             retired: Vec::with_capacity(2),
             max_rate: built.command_max_rate,
@@ -175,38 +151,31 @@ impl Stepper {
             let tick = Tick::after(self.ticks.last(), &self.scene, t0, t1);
             self.ticks.push(tick);
         }
-        let lanes = self.pool.lanes();
-        let mut in_contact = 0;
-        if lanes > 1 {
-            // Whiskers in contact first (a stable partition of the index order, in place).
+        let n_sims = self.sims.len();
+        if self.pool.lanes() > 1 {
+            // Whiskers in contact first within each share (a stable partition, in place).
             let work = &self.work;
             let free = |i: usize| work[i].phase == crate::model::simulation::PhaseKind::Free;
-            // Keys are unique, so the unstable sort gives the stable order, without scratch.
-            self.order.sort_unstable_by_key(|&i| (free(i), i));
-            in_contact = self.order.iter().take_while(|&&i| !free(i)).count();
+            for k in 0..self.pool.lanes() {
+                // Keys are unique, so the unstable sort gives the stable order, without scratch.
+                self.order[self.claims.share(n_sims, k)].sort_unstable_by_key(|&i| (free(i), i));
+            }
         }
-        self.next.store(0, Ordering::Relaxed);
+        self.claims.reset(n_sims);
         let arrays = Lanes {
             sims: self.sims.as_mut_ptr(),
             work: self.work.as_mut_ptr(),
             events: self.events.as_mut_ptr(),
             flags: self.flags.as_mut_ptr(),
             order: self.order.as_ptr(),
-            next: &self.next,
-            n: self.sims.len(),
-            in_contact,
-            lanes,
+            claims: &self.claims,
         };
         let (scene, mirror, ticks) = (&self.scene, self.mirror.as_ref(), &self.ticks[..]);
-        self.pool.run(&|_lane| {
+        self.pool.run(&|lane| {
             let a = &arrays;
-            // SAFETY: `next` and `order` outlive the run (see `Lanes`).
-            let next = unsafe { &*a.next };
-            let mut claimed = 0..0;
-            while let Some(k) = claimed.next().or_else(|| {
-                claimed = a.claim(next);
-                claimed.next()
-            }) {
+            // SAFETY: `claims` and `order` outlive the run (see `Lanes`).
+            let claims = unsafe { &*a.claims };
+            while let Some(k) = claims.next(lane) {
                 // SAFETY: `order` is a permutation of 0..n, and position k is claimed by this
                 // lane only: index i is this lane's alone during the batch.
                 let i = unsafe { *a.order.add(k) };
