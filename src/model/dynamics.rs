@@ -220,6 +220,42 @@ impl Propagator {
         rotation: &[f64],
         theta_dd: &[f64],
     ) {
+        // Eight modes (the common count) in fixed-size arrays, checked once per run.
+        if let (8, Ok(rows), Ok(q), Ok(qd), Some(Ok(f0)), Some(Ok(f1)), Some(Ok(ro))) = (
+            self.n,
+            <&[f64; 64]>::try_from(&self.rows[..]),
+            <&mut [f64; 8]>::try_from(&mut state.q[..]),
+            <&mut [f64; 8]>::try_from(&mut state.qd[..]),
+            f0.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+            f1.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+            rotation.get(..8).map(<&[f64; 8]>::try_from),
+        ) {
+            let avx = self.avx;
+            self.since_flush = in_flush_parts8(self.since_flush, q, qd, theta_dd, |q, qd, part| {
+                #[cfg(target_arch = "x86_64")]
+                if avx {
+                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                    unsafe { turning_run_avx(rows, q, qd, f0, f1, ro, part) };
+                    return;
+                }
+                turning_run(rows, q, qd, f0, f1, ro, part)
+            });
+            return;
+        }
+        self.step_turning_run_any(state, f0, f1, rotation, theta_dd);
+    }
+
+    /// [`Self::step_turning_run`] for any number of modes.
+    #[cold]
+    #[inline(never)]
+    fn step_turning_run_any(
+        &mut self,
+        state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
+        rotation: &[f64],
+        theta_dd: &[f64],
+    ) {
         self.in_flush_parts(state, theta_dd, |p, state, part| {
             let n = p.n;
             let fixed = (
@@ -261,6 +297,43 @@ impl Propagator {
     /// displacement and slope accelerations) per step: as [`Self::step_turning_run`], the same
     /// operations in the same order as that many single steps. No allocation.
     pub fn step_contact_run(
+        &mut self,
+        state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
+        shapes: [&[f64]; 3],
+        accel: &[[f64; 3]],
+    ) {
+        let shape = |k: usize| shapes[k].get(..8).map(<&[f64; 8]>::try_from);
+        if let (8, Ok(rows), Ok(q), Ok(qd), Some(Ok(f0)), Some(Ok(f1))) = (
+            self.n,
+            <&[f64; 64]>::try_from(&self.rows[..]),
+            <&mut [f64; 8]>::try_from(&mut state.q[..]),
+            <&mut [f64; 8]>::try_from(&mut state.qd[..]),
+            f0.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+            f1.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+        ) {
+            if let (Some(Ok(ro)), Some(Ok(di)), Some(Ok(sl))) = (shape(0), shape(1), shape(2)) {
+                let avx = self.avx;
+                self.since_flush = in_flush_parts8(self.since_flush, q, qd, accel, |q, qd, part| {
+                    #[cfg(target_arch = "x86_64")]
+                    if avx {
+                        // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                        unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
+                        return;
+                    }
+                    contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
+                });
+                return;
+            }
+        }
+        self.step_contact_run_any(state, f0, f1, shapes, accel);
+    }
+
+    /// [`Self::step_contact_run`] for any number of modes.
+    #[cold]
+    #[inline(never)]
+    fn step_contact_run_any(
         &mut self,
         state: &mut ModalState,
         f0: &mut [f64],
@@ -468,6 +541,37 @@ unsafe fn step_turning_avx(
     theta_dd: f64,
 ) {
     step_turning_rows(rows, q, qd, f0, f1, ro, theta_dd)
+}
+
+/// [`Propagator::in_flush_parts`] for a state of exactly eight modes held in fixed arrays:
+/// `take(q, qd, part)` on the parts of `steps` that end where the flush falls, counting from
+/// `since_flush` (the propagator's count; the new count is returned) and flushing `q`, `q̇` —
+/// the whole state — as [`Propagator::count_steps`] does.
+#[inline(always)]
+fn in_flush_parts8<T>(
+    mut since_flush: u32,
+    q: &mut [f64; 8],
+    qd: &mut [f64; 8],
+    steps: &[T],
+    mut take: impl FnMut(&mut [f64; 8], &mut [f64; 8], &[T]),
+) -> u32 {
+    let mut done = 0;
+    while done < steps.len() {
+        let until_flush =
+            (propagator::FLUSH_EVERY - since_flush.min(propagator::FLUSH_EVERY - 1)) as usize;
+        let part = &steps[done..(done + until_flush).min(steps.len())];
+        take(q, qd, part);
+        since_flush += part.len() as u32;
+        debug_assert!(since_flush <= propagator::FLUSH_EVERY);
+        if since_flush >= propagator::FLUSH_EVERY {
+            since_flush = 0;
+            for v in q.iter_mut().chain(qd.iter_mut()) {
+                *v = propagator::flush_tiny(*v);
+            }
+        }
+        done += part.len();
+    }
+    since_flush
 }
 
 /// Whole steps of eight modes in a turning frame, one θ̈ per step, `f1` moving to `f0` before
