@@ -1332,19 +1332,25 @@ impl WhiskerSim {
         second: u32,
         flags: &mut u32,
     ) -> usize {
+        // The stretch of the track, its tip condition and the tolerances hold for the whole
+        // call (a run ends at a drift, which moves the basis only, or where `whole` fails).
+        let Some(c) = self.step_cubics().copied() else {
+            return 0;
+        };
+        let cond = self.basis.condition;
+        let clamped = cond == TipCondition::Clamped;
+        let tol = self.params.drift_tolerance;
+        let drift_here = drifts && cond != TipCondition::Free;
         let mut done = 0;
         loop {
-            let Some(c) = self.step_cubics().copied() else {
+            if !self.f_valid {
                 return done;
-            };
-            let cond = self.basis.condition;
-            let clamped = cond == TipCondition::Clamped;
+            }
             let [m1_d, m1_a] = self.proj.m1;
-            let (eps_basis, tol) = (self.basis.eps, self.params.drift_tolerance);
-            let drift_here = drifts && cond != TipCondition::Free;
+            let eps_basis = self.basis.eps;
             let (mut k, mut drift_after) = (0, false);
             for tick in ticks[done..].iter().take(CONTACT_RUN) {
-                if !(whole(tick) && self.f_valid) {
+                if !whole(tick) {
                     break;
                 }
                 let t1 = tick.t1;
