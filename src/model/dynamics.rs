@@ -315,15 +315,16 @@ impl Propagator {
         ) {
             if let (Some(Ok(ro)), Some(Ok(di)), Some(Ok(sl))) = (shape(0), shape(1), shape(2)) {
                 let avx = self.avx;
-                self.since_flush = in_flush_parts8(self.since_flush, q, qd, accel, |q, qd, part| {
-                    #[cfg(target_arch = "x86_64")]
-                    if avx {
-                        // SAFETY: the CPU supports AVX (detected when the propagator was made).
-                        unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
-                        return;
-                    }
-                    contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
-                });
+                self.since_flush =
+                    in_flush_parts8(self.since_flush, q, qd, accel, |q, qd, part| {
+                        #[cfg(target_arch = "x86_64")]
+                        if avx {
+                            // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                            unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
+                            return;
+                        }
+                        contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
+                    });
                 return;
             }
         }

@@ -364,7 +364,7 @@ const M0_SCALE_FLOOR: f64 = 0.01;
 
 /// How far apart two values (or rates) of the track are, as the knot control measures it:
 /// relative to the moment scale `m_scale` in m₀ (κ_qs), absolute in σ_c (ε).
-fn track_distance(a: &[f64; NQ], b: &[f64; NQ], m_scale: f64) -> f64 {
+fn track_distance(a: &[f64], b: &[f64], m_scale: f64) -> f64 {
     ((a[Q_M0] - b[Q_M0]).abs() / m_scale).max((a[Q_SIGMA] - b[Q_SIGMA]).abs())
 }
 
@@ -2192,13 +2192,10 @@ impl WhiskerSim {
             let prev = st.prev.filter(|p| ta - p.t >= 0.5 * h);
             let (predicted, predicted_rate) = match &prev {
                 Some(p) => extrapolate_cubic(p, &PastKnot::of(&st.a), tb),
-                None => {
-                    let mut v = st.a.q;
-                    for (v, d) in v.iter_mut().zip(&st.a.qd) {
-                        *v += d * h;
-                    }
-                    (v, st.a.qd)
-                }
+                None => (
+                    std::array::from_fn(|i| st.a.q[i] + st.a.qd[i] * h),
+                    std::array::from_fn(|i| st.a.qd[i]),
+                ),
             };
             // Newton starts from the prediction plus the last knot's miss carried over (the
             // miss is systematic, q⁗ changing slowly), unless that moves it by more than
@@ -2575,7 +2572,7 @@ fn translated(s: Surface, v: V2) -> Surface {
     }
 }
 
-fn unknowns_of(v: &[f64; NQ]) -> Unknowns {
+fn unknowns_of<const N: usize>(v: &[f64; N]) -> Unknowns {
     Unknowns {
         m0: v[Q_M0],
         force: [v[Q_FX], v[Q_FY]],

@@ -23,6 +23,12 @@ pub const Q_Y: usize = 5;
 pub const Q_A: usize = 6;
 /// Index of the normal force N.
 pub const Q_N: usize = 7;
+/// The quantities the knot control predicts: the first `NP`, the statics' unknowns m₀, σ_c and
+/// F (Newton's start) …
+pub const NP: usize = 4;
+/// … and the rates it checks: of m₀ and σ_c.
+pub const NR: usize = 2;
+const _: () = assert!(Q_M0 < NR && Q_SIGMA < NR && Q_FX < NP && Q_FY < NP);
 
 /// What a knot keeps of its equilibrium: the unknowns, the end state and the forces at the
 /// contact. The solver's Jacobian and sensitivities, which only the knot's rates needed, stay
@@ -165,20 +171,18 @@ fn dot4(w: &[f64; 4], x: [f64; 4]) -> f64 {
     w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3]
 }
 
-/// Values and rates at `t` of the cubic Hermite polynomial through `p` and `a`, extrapolated
-/// beyond `a.t`: the predictor of the next knot. At `a.t + h`, with H = a.t + h − p.t, the value
+/// Values (the first [`NP`] quantities) and rates (the first [`NR`]) at `t` of the cubic Hermite
+/// polynomial through `p` and `a`, extrapolated beyond `a.t`: the predictor of the next knot. At `a.t + h`, with H = a.t + h − p.t, the value
 /// misses by q⁗·H²h²/24 — 16·(H/h)² times the largest interpolation error on `[a.t, a.t + h]`,
 /// q⁗·h⁴/384 — and the rate by q⁗·H·h·(H + h)/12.
-pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64; NQ]) {
+pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NP], [f64; NR]) {
     let h = a.t - p.t;
     let w = HermiteWeights::at((t - p.t) / h);
-    let (mut v, mut d) = ([0.0; NQ], [0.0; NQ]);
-    for i in 0..NQ {
-        let x = [p.q[i], p.qd[i] * h, a.q[i], a.qd[i] * h];
-        v[i] = dot4(&w.v, x);
-        d[i] = dot4(&w.d, x) / h;
-    }
-    (v, d)
+    let x = |i: usize| [p.q[i], p.qd[i] * h, a.q[i], a.qd[i] * h];
+    (
+        std::array::from_fn(|i| dot4(&w.v, x(i))),
+        std::array::from_fn(|i| dot4(&w.d, x(i)) / h),
+    )
 }
 
 /// The cubic predictor's miss at a knot, `q − predicted`, with its scale H²h²
@@ -187,15 +191,15 @@ pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NQ], [f64
 /// adding that to the next prediction starts Newton closer to the solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PredictorMiss {
-    /// `q − predicted` at the knot.
-    pub q: [f64; NQ],
+    /// `q − predicted` at the knot (the first [`NP`] quantities).
+    pub q: [f64; NP],
     /// H²h² of that extrapolation [s⁴].
     pub scale: f64,
 }
 
 impl PredictorMiss {
     /// The miss of `predicted` (made with scale H²h²) at the knot `q`.
-    pub fn of(q: &[f64; NQ], predicted: &[f64; NQ], scale: f64) -> Self {
+    pub fn of(q: &[f64; NQ], predicted: &[f64; NP], scale: f64) -> Self {
         Self {
             q: std::array::from_fn(|i| q[i] - predicted[i]),
             scale,
@@ -203,7 +207,7 @@ impl PredictorMiss {
     }
 
     /// `predicted` (made with scale H²h²) plus this miss carried over to it.
-    pub fn corrected(&self, predicted: &[f64; NQ], scale: f64) -> [f64; NQ] {
+    pub fn corrected(&self, predicted: &[f64; NP], scale: f64) -> [f64; NP] {
         let f = scale / self.scale;
         std::array::from_fn(|i| predicted[i] + f * self.q[i])
     }
