@@ -74,11 +74,22 @@ fn scene() -> Scene {
     )
 }
 
+/// Eight modes take the fixed-size kernels, five the any-size path.
 #[test]
 fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
+    for modes in [8, 5] {
+        runs_against_single_steps(modes);
+    }
+}
+
+fn runs_against_single_steps(modes: usize) {
     let scene = scene();
-    let bank = Arc::new(ModeBank::new(&[whisker().s_tip()], 8).unwrap());
-    let (mut one, mut runs) = (sim(&bank), sim(&bank));
+    let bank = Arc::new(ModeBank::new(&[whisker().s_tip()], modes).unwrap());
+    let params = SimParams {
+        modes,
+        ..SimParams::default()
+    };
+    let (mut one, mut runs) = (sim_with(&bank, params), sim_with(&bank, params));
     let dt = SimParams::default().dt;
     let batch = 20;
     let (mut in_runs, mut phases, mut events) = (0, Vec::new(), 0u32);
@@ -116,8 +127,16 @@ fn whole_steps_in_runs_give_the_same_bits_as_one_at_a_time() {
         }
         let mut s2 = WhiskerSample::default();
         runs.step(&scene, last, &mut s2);
-        assert_eq!(bits(&s1), bits(&s2), "batch {b}: {s1:?} vs {s2:?}");
-        assert_eq!((ev1, fl1), (ev2, fl2), "batch {b}: events and flags");
+        assert_eq!(
+            bits(&s1),
+            bits(&s2),
+            "{modes} modes, batch {b}: {s1:?} vs {s2:?}"
+        );
+        assert_eq!(
+            (ev1, fl1),
+            (ev2, fl2),
+            "{modes} modes, batch {b}: events and flags"
+        );
         if phases.last() != Some(&s1.phase) {
             phases.push(s1.phase);
         }

@@ -1,10 +1,11 @@
 //! A fork–join pool of persistent worker threads for the physics: `run(job)` calls `job(0)` on
 //! the caller and offers `job(k)` to the worker of every other lane k, and returns when each
 //! worker has either run its call or was too late to start it. A job therefore claims its work
-//! from a shared counter (whichever lanes run, all of it gets done); a worker that a sleeping
-//! CPU wakes late no longer holds up the batch (the caller does the work and withdraws the
-//! offer). No allocation, no lock: a job is published through an epoch counter, idle workers
-//! spin briefly and then park, and each worker's offer is one atomic state.
+//! so that whichever lanes run, all of it gets done (the stepper's lanes take their own share
+//! and then the others', `engine::claims`); a worker that a sleeping CPU wakes late no longer
+//! holds up the batch (the caller does the work and withdraws the offer). No allocation, no
+//! lock: a job is published through an epoch counter, idle workers spin briefly and then park,
+//! and each worker's offer is one atomic state.
 
 use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};

@@ -258,37 +258,17 @@ impl Propagator {
     ) {
         self.in_flush_parts(state, theta_dd, |p, state, part| {
             let n = p.n;
-            let fixed = (
-                <&[f64; 64]>::try_from(&p.rows[..]),
-                <&mut [f64; 8]>::try_from(&mut state.q[..n]),
-                <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
-                <&mut [f64; 8]>::try_from(&mut f0[..n]),
-                <&mut [f64; 8]>::try_from(&mut f1[..n]),
-                <&[f64; 8]>::try_from(&rotation[..n]),
-            );
-            match fixed {
-                #[cfg(target_arch = "x86_64")]
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) if p.avx => {
-                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
-                    unsafe { turning_run_avx(rows, q, qd, f0, f1, ro, part) };
-                }
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro)) => {
-                    turning_run(rows, q, qd, f0, f1, ro, part)
-                }
-                _ => {
-                    for &a in part {
-                        f0[..n].copy_from_slice(&f1[..n]);
-                        step_turning_rows(
-                            &p.rows,
-                            &mut state.q[..n],
-                            &mut state.qd[..n],
-                            &f0[..n],
-                            &mut f1[..n],
-                            &rotation[..n],
-                            a,
-                        );
-                    }
-                }
+            for &a in part {
+                f0[..n].copy_from_slice(&f1[..n]);
+                step_turning_rows(
+                    &p.rows,
+                    &mut state.q[..n],
+                    &mut state.qd[..n],
+                    &f0[..n],
+                    &mut f1[..n],
+                    &rotation[..n],
+                    a,
+                );
             }
         });
     }
@@ -344,39 +324,17 @@ impl Propagator {
     ) {
         self.in_flush_parts(state, accel, |p, state, part| {
             let n = p.n;
-            let fixed = (
-                <&[f64; 64]>::try_from(&p.rows[..]),
-                <&mut [f64; 8]>::try_from(&mut state.q[..n]),
-                <&mut [f64; 8]>::try_from(&mut state.qd[..n]),
-                <&mut [f64; 8]>::try_from(&mut f0[..n]),
-                <&mut [f64; 8]>::try_from(&mut f1[..n]),
-                <&[f64; 8]>::try_from(&shapes[0][..n]),
-                <&[f64; 8]>::try_from(&shapes[1][..n]),
-                <&[f64; 8]>::try_from(&shapes[2][..n]),
-            );
-            match fixed {
-                #[cfg(target_arch = "x86_64")]
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) if p.avx => {
-                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
-                    unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
-                }
-                (Ok(rows), Ok(q), Ok(qd), Ok(f0), Ok(f1), Ok(ro), Ok(di), Ok(sl)) => {
-                    contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
-                }
-                _ => {
-                    for &a in part {
-                        f0[..n].copy_from_slice(&f1[..n]);
-                        step_contact_rows(
-                            &p.rows,
-                            &mut state.q[..n],
-                            &mut state.qd[..n],
-                            &f0[..n],
-                            &mut f1[..n],
-                            [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]],
-                            a,
-                        );
-                    }
-                }
+            for &a in part {
+                f0[..n].copy_from_slice(&f1[..n]);
+                step_contact_rows(
+                    &p.rows,
+                    &mut state.q[..n],
+                    &mut state.qd[..n],
+                    &f0[..n],
+                    &mut f1[..n],
+                    [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]],
+                    a,
+                );
             }
         });
     }
