@@ -7,6 +7,7 @@
 //! `cargo run --release --example array_scene -- [air|wall|default] [SECONDS] [THREADS] [RECALL]`
 //! (RECALL: `simulation.recall_equilibria`, default that of the configuration).
 
+use std::fmt::Write as _;
 use std::time::Instant;
 
 use whisker_emu::config::Scenario;
@@ -86,14 +87,18 @@ fn main() {
     batch_us.sort_by(f64::total_cmp);
     let q = |p: f64| batch_us[((batch_us.len() - 1) as f64 * p).round() as usize];
     let over = batch_us.iter().filter(|&&t| t > batch_s * 1e6).count();
-    println!(
+    // The report is written at once, and a closed pipe (`| head -1`) ends it quietly.
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
         "{scene}, {threads} thread(s): {:.1} µs per ms simulated ({:.2}× real time), {:.0} ns per whisker-step, {:.1} of {whiskers} whiskers in contact on average",
         per_ms * 1e6,
         1e-3 / per_ms,
         el * 1e9 / (batches as f64 * every as f64 * whiskers as f64),
         in_contact as f64 / batches as f64
     );
-    println!(
+    let _ = writeln!(
+        out,
         "  time per {:.0} ms batch: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs; {over} of {batches} longer than the batch",
         batch_s * 1e3,
         q(0.5),
@@ -101,13 +106,16 @@ fn main() {
         q(0.999),
         q(1.0)
     );
-    println!(
+    let _ = writeln!(
+        out,
         "  equilibria: {hits} recalled, {solves} solved ({:.0} % recalled)",
         100.0 * hits as f64 / (hits + solves).max(1) as f64
     );
     let (known, derived) = sum(&st, WhiskerSim::basis_change_counts);
-    println!(
+    let _ = writeln!(
+        out,
         "  basis changes (whole run): {known} recalled, {derived} derived ({:.0} % recalled)",
         100.0 * known as f64 / (known + derived).max(1) as f64
     );
+    let _ = std::io::Write::write_all(&mut std::io::stdout(), out.as_bytes());
 }
