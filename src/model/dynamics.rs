@@ -220,18 +220,9 @@ impl Propagator {
         rotation: &[f64],
         theta_dd: &[f64],
     ) {
-        // Eight modes (the common count) in fixed-size arrays, checked once per run.
-        if let (8, Ok(rows), Ok(q), Ok(qd), Some(Ok(f0)), Some(Ok(f1)), Some(Ok(ro))) = (
-            self.n,
-            <&[f64; 64]>::try_from(&self.rows[..]),
-            <&mut [f64; 8]>::try_from(&mut state.q[..]),
-            <&mut [f64; 8]>::try_from(&mut state.qd[..]),
-            f0.get_mut(..8).map(<&mut [f64; 8]>::try_from),
-            f1.get_mut(..8).map(<&mut [f64; 8]>::try_from),
-            rotation.get(..8).map(<&[f64; 8]>::try_from),
-        ) {
+        if let Some(Ok(ro)) = rotation.get(..8).map(<&[f64; 8]>::try_from) {
             let avx = self.avx;
-            self.since_flush = in_flush_parts8(self.since_flush, q, qd, theta_dd, |q, qd, part| {
+            if self.run8(state, f0, f1, theta_dd, |rows, q, qd, f0, f1, part| {
                 #[cfg(target_arch = "x86_64")]
                 if avx {
                     // SAFETY: the CPU supports AVX (detected when the propagator was made).
@@ -239,8 +230,9 @@ impl Propagator {
                     return;
                 }
                 turning_run(rows, q, qd, f0, f1, ro, part)
-            });
-            return;
+            }) {
+                return;
+            }
         }
         self.step_turning_run_any(state, f0, f1, rotation, theta_dd);
     }
@@ -256,12 +248,12 @@ impl Propagator {
         rotation: &[f64],
         theta_dd: &[f64],
     ) {
-        self.in_flush_parts(state, theta_dd, |p, state, part| {
-            let n = p.n;
+        let (n, rows) = (self.n, &self.rows);
+        flush_parts(&mut self.since_flush, theta_dd, |part, flush| {
             for &a in part {
                 f0[..n].copy_from_slice(&f1[..n]);
                 step_turning_rows(
-                    &p.rows,
+                    rows,
                     &mut state.q[..n],
                     &mut state.qd[..n],
                     &f0[..n],
@@ -269,6 +261,9 @@ impl Propagator {
                     &rotation[..n],
                     a,
                 );
+            }
+            if flush {
+                flush_all(state);
             }
         });
     }
@@ -285,26 +280,17 @@ impl Propagator {
         accel: &[[f64; 3]],
     ) {
         let shape = |k: usize| shapes[k].get(..8).map(<&[f64; 8]>::try_from);
-        if let (8, Ok(rows), Ok(q), Ok(qd), Some(Ok(f0)), Some(Ok(f1))) = (
-            self.n,
-            <&[f64; 64]>::try_from(&self.rows[..]),
-            <&mut [f64; 8]>::try_from(&mut state.q[..]),
-            <&mut [f64; 8]>::try_from(&mut state.qd[..]),
-            f0.get_mut(..8).map(<&mut [f64; 8]>::try_from),
-            f1.get_mut(..8).map(<&mut [f64; 8]>::try_from),
-        ) {
-            if let (Some(Ok(ro)), Some(Ok(di)), Some(Ok(sl))) = (shape(0), shape(1), shape(2)) {
-                let avx = self.avx;
-                self.since_flush =
-                    in_flush_parts8(self.since_flush, q, qd, accel, |q, qd, part| {
-                        #[cfg(target_arch = "x86_64")]
-                        if avx {
-                            // SAFETY: the CPU supports AVX (detected when the propagator was made).
-                            unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
-                            return;
-                        }
-                        contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
-                    });
+        if let (Some(Ok(ro)), Some(Ok(di)), Some(Ok(sl))) = (shape(0), shape(1), shape(2)) {
+            let avx = self.avx;
+            if self.run8(state, f0, f1, accel, |rows, q, qd, f0, f1, part| {
+                #[cfg(target_arch = "x86_64")]
+                if avx {
+                    // SAFETY: the CPU supports AVX (detected when the propagator was made).
+                    unsafe { contact_run_avx(rows, q, qd, f0, f1, [ro, di, sl], part) };
+                    return;
+                }
+                contact_run(rows, q, qd, f0, f1, [ro, di, sl], part)
+            }) {
                 return;
             }
         }
@@ -322,12 +308,12 @@ impl Propagator {
         shapes: [&[f64]; 3],
         accel: &[[f64; 3]],
     ) {
-        self.in_flush_parts(state, accel, |p, state, part| {
-            let n = p.n;
+        let (n, rows) = (self.n, &self.rows);
+        flush_parts(&mut self.since_flush, accel, |part, flush| {
             for &a in part {
                 f0[..n].copy_from_slice(&f1[..n]);
                 step_contact_rows(
-                    &p.rows,
+                    rows,
                     &mut state.q[..n],
                     &mut state.qd[..n],
                     &f0[..n],
@@ -336,31 +322,52 @@ impl Propagator {
                     a,
                 );
             }
+            if flush {
+                flush_all(state);
+            }
         });
     }
 
-    /// Calls `take(self, state, part)` on consecutive parts of `steps` (one entry per step)
-    /// that end where the flush of tiny amplitudes falls, counting the steps after each part
-    /// (and flushing) as that many single steps would.
+    /// A run of `steps` on eight modes in fixed-size arrays (the common count, checked once per
+    /// run): `kernel(rows, q, q̇, f0, f1, part)` on the parts that end where the flush of tiny
+    /// amplitudes falls ([`flush_parts`]). Returns false, having done nothing, unless the
+    /// propagator and the whole state have eight modes.
     #[inline(always)]
-    fn in_flush_parts<T>(
+    fn run8<T>(
         &mut self,
         state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
         steps: &[T],
-        mut take: impl FnMut(&Self, &mut ModalState, &[T]),
-    ) {
-        let mut done = 0;
-        while done < steps.len() {
-            let until_flush = (propagator::FLUSH_EVERY
-                - self.since_flush.min(propagator::FLUSH_EVERY - 1))
-                as usize;
-            let part = &steps[done..(done + until_flush).min(steps.len())];
-            take(self, state, part);
-            // `count_step` per step: the part ends at the flush at the latest, so only its last
-            // step can reach it.
-            self.count_steps(state, part.len() as u32);
-            done += part.len();
-        }
+        mut kernel: impl FnMut(
+            &[f64; 64],
+            &mut [f64; 8],
+            &mut [f64; 8],
+            &mut [f64; 8],
+            &mut [f64; 8],
+            &[T],
+        ),
+    ) -> bool {
+        let (8, Ok(rows), Ok(q), Ok(qd), Some(Ok(f0)), Some(Ok(f1))) = (
+            self.n,
+            <&[f64; 64]>::try_from(&self.rows[..]),
+            <&mut [f64; 8]>::try_from(&mut state.q[..]),
+            <&mut [f64; 8]>::try_from(&mut state.qd[..]),
+            f0.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+            f1.get_mut(..8).map(<&mut [f64; 8]>::try_from),
+        ) else {
+            return false;
+        };
+        flush_parts(&mut self.since_flush, steps, |part, flush| {
+            kernel(rows, q, qd, f0, f1, part);
+            if flush {
+                // q and q̇ are the whole state.
+                for v in q.iter_mut().chain(qd.iter_mut()) {
+                    *v = propagator::flush_tiny(*v);
+                }
+            }
+        });
+        true
     }
 
     /// [`Self::step`] with the forcing at the step's end of a base at rest in contact computed
@@ -397,19 +404,10 @@ impl Propagator {
     /// Flushes tiny amplitudes every [`propagator::FLUSH_EVERY`] steps.
     #[inline]
     fn count_step(&mut self, state: &mut ModalState) {
-        self.count_steps(state, 1);
-    }
-
-    /// [`Self::count_step`] for `steps` steps that reach the flush, if at all, at their last.
-    #[inline]
-    fn count_steps(&mut self, state: &mut ModalState, steps: u32) {
-        self.since_flush += steps;
-        debug_assert!(self.since_flush <= propagator::FLUSH_EVERY);
+        self.since_flush += 1;
         if self.since_flush >= propagator::FLUSH_EVERY {
             self.since_flush = 0;
-            for v in state.q.iter_mut().chain(state.qd.iter_mut()) {
-                *v = propagator::flush_tiny(*v);
-            }
+            flush_all(state);
         }
     }
 
@@ -502,35 +500,34 @@ unsafe fn step_turning_avx(
     step_turning_rows(rows, q, qd, f0, f1, ro, theta_dd)
 }
 
-/// [`Propagator::in_flush_parts`] for a state of exactly eight modes held in fixed arrays:
-/// `take(q, qd, part)` on the parts of `steps` that end where the flush falls, counting from
-/// `since_flush` (the propagator's count; the new count is returned) and flushing `q`, `q̇` —
-/// the whole state — as [`Propagator::count_steps`] does.
+/// Calls `take(part, flush)` on consecutive parts of `steps` (one entry per step) that end
+/// where the flush of tiny amplitudes falls, counting them on `since_flush` as that many
+/// [`Propagator::count_step`]s would; `flush`: the part reached the flush, and the caller
+/// flushes the whole state after it.
 #[inline(always)]
-fn in_flush_parts8<T>(
-    mut since_flush: u32,
-    q: &mut [f64; 8],
-    qd: &mut [f64; 8],
-    steps: &[T],
-    mut take: impl FnMut(&mut [f64; 8], &mut [f64; 8], &[T]),
-) -> u32 {
+fn flush_parts<T>(since_flush: &mut u32, steps: &[T], mut take: impl FnMut(&[T], bool)) {
     let mut done = 0;
     while done < steps.len() {
         let until_flush =
-            (propagator::FLUSH_EVERY - since_flush.min(propagator::FLUSH_EVERY - 1)) as usize;
+            (propagator::FLUSH_EVERY - (*since_flush).min(propagator::FLUSH_EVERY - 1)) as usize;
         let part = &steps[done..(done + until_flush).min(steps.len())];
-        take(q, qd, part);
-        since_flush += part.len() as u32;
-        debug_assert!(since_flush <= propagator::FLUSH_EVERY);
-        if since_flush >= propagator::FLUSH_EVERY {
-            since_flush = 0;
-            for v in q.iter_mut().chain(qd.iter_mut()) {
-                *v = propagator::flush_tiny(*v);
-            }
+        *since_flush += part.len() as u32;
+        debug_assert!(*since_flush <= propagator::FLUSH_EVERY);
+        let flush = *since_flush >= propagator::FLUSH_EVERY;
+        if flush {
+            *since_flush = 0;
         }
+        take(part, flush);
         done += part.len();
     }
-    since_flush
+}
+
+/// The flush of tiny amplitudes over the whole state.
+#[inline]
+fn flush_all(state: &mut ModalState) {
+    for v in state.q.iter_mut().chain(state.qd.iter_mut()) {
+        *v = propagator::flush_tiny(*v);
+    }
 }
 
 /// Whole steps of eight modes in a turning frame, one θ̈ per step, `f1` moving to `f0` before
