@@ -6,6 +6,7 @@ pub mod contact;
 pub mod drive;
 pub mod dynamics;
 pub mod modes;
+pub mod prefetch;
 pub mod quadrature;
 pub mod rounding;
 pub mod simulation;

@@ -45,6 +45,7 @@ use crate::model::dynamics::projection::{
 };
 use crate::model::dynamics::{dynamic_curvature, ModalState, Propagator, StepCoeffs};
 use crate::model::modes::{ExactModes, ModeBasis, ModeError, ModeTable, TipCondition};
+use crate::model::prefetch::prefetch;
 use crate::model::rounding::floor_nonneg;
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Solution, StaticsError, Surface, Unknowns,
@@ -2448,6 +2449,17 @@ impl WhiskerSim {
                 }
                 self.f_valid = false;
                 self.node = Some(target);
+                // A sliding contact drifts on in the same direction, a few steps later: the
+                // next node's rows asked for from memory now (each whisker keeps its own, and
+                // a large array's do not stay in the caches).
+                let ahead = if target > k {
+                    target + 1
+                } else {
+                    target.wrapping_sub(1)
+                };
+                if let Some(rows) = cache.get(ahead) {
+                    prefetch(rows);
+                }
             }
             None => {
                 let eps_node = ladder.eps(target);

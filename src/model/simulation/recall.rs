@@ -27,6 +27,7 @@
 
 use std::borrow::Cow;
 
+use crate::model::prefetch::prefetch;
 use crate::model::rounding::floor_i64;
 use crate::model::statics::{
     self, Clamp, ContactSpec, Friction, Motion, Rates, Solution, StaticsError, Surface, Unknowns,
@@ -73,9 +74,6 @@ struct Tag {
     stamp: u64,
     /// Where the entry lies in [`Recall::entries`] (once it has one).
     slot: u32,
-    /// The way looked up (or stored) right after this one, the last time ([`NO_WAY`]: none):
-    /// whisk after whisk the problems come in the same order.
-    next: u32,
 }
 
 /// No way.
@@ -86,7 +84,6 @@ const EMPTY: Tag = Tag {
     key: 0,
     stamp: 0,
     slot: 0,
-    next: NO_WAY,
 };
 
 /// A hash of what two problems must share exactly to be the same ([`same_base`] and
@@ -135,6 +132,11 @@ struct Entry {
     /// The solution's rates when the base turns at 1 rad/s and nothing else moves, once
     /// computed (rates are linear in the motion).
     turning: Option<Rates>,
+    /// The way looked up (or stored) right after this one, the last time, and its slot
+    /// ([`NO_WAY`]: none): whisk after whisk the problems come in the same order. Kept with
+    /// the entry, which the lookup has just read, so that finding the next one waits for no
+    /// other memory.
+    next: (u32, u32),
 }
 
 /// Remembered solves of one whisker.
@@ -364,16 +366,26 @@ impl Recall {
         spec: &ContactSpec,
         pred: impl Fn(&Entry) -> bool,
     ) -> Option<usize> {
-        let c = self.tags[self.last?].next as usize;
+        let c = self.entries[self.tags[self.last?].slot as usize].next.0 as usize;
         (c < self.tags.len() && self.way_holds(c, key, clamp, spec, pred)).then_some(c)
     }
 
-    /// Way `i` is the one looked up or stored now: it follows the last one.
+    /// Way `i` is the one looked up or stored now: it follows the last one. The way that
+    /// followed `i` the previous time is asked for from memory now, its tag and entry: the
+    /// whisker's next lookup, a knot later, is most likely of it ([`Self::predicted`]), and a
+    /// large array's tables are far larger than the caches (without the hint that lookup
+    /// waited for main memory, ~15 % of the time against a wall).
     fn follow(&mut self, i: usize) {
+        let slot = self.tags[i].slot;
         if let Some(p) = self.last {
-            self.tags[p].next = i as u32;
+            self.entries[self.tags[p].slot as usize].next = (i as u32, slot);
         }
         self.last = Some(i);
+        let (way, next) = self.entries[slot as usize].next;
+        if let (Some(t), Some(e)) = (self.tags.get(way as usize), self.entries.get(next as usize)) {
+            prefetch(t);
+            prefetch(e);
+        }
     }
 
     /// The slot of the entry that answers this problem from `start`, if any (then the last
@@ -431,6 +443,7 @@ impl Recall {
             sol,
             touches: None,
             turning: None,
+            next: (NO_WAY, NO_WAY),
         };
         let slot = if self.tags[oldest].stamp == 0 {
             // A way's first entry: within the reservation (one slot per way).
@@ -446,7 +459,6 @@ impl Recall {
             key: exact_key(clamp, spec),
             stamp: self.clock,
             slot: slot as u32,
-            next: NO_WAY,
         };
         self.follow(oldest);
         Some(slot)
