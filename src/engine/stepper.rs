@@ -22,6 +22,7 @@ use crate::scenario::Built;
 struct Lanes {
     sims: *mut WhiskerSim,
     work: *mut WhiskerSample,
+    frame: *mut WhiskerSample,
     events: *mut u32,
     flags: *mut u32,
     order: *const usize,
@@ -162,9 +163,13 @@ impl Stepper {
             }
         }
         self.claims.reset(n_sims);
+        // A batch that ends on a publish tick: each lane writes its whiskers' rows of the frame
+        // (the caller would otherwise assemble all of them while the other lanes wait).
+        let publishes = (self.tick + n) % self.publish_every == 0;
         let arrays = Lanes {
             sims: self.sims.as_mut_ptr(),
             work: self.work.as_mut_ptr(),
+            frame: self.frame.as_mut_ptr(),
             events: self.events.as_mut_ptr(),
             flags: self.flags.as_mut_ptr(),
             order: self.order.as_ptr(),
@@ -214,26 +219,25 @@ impl Stepper {
                 // SAFETY: as above.
                 unsafe {
                     *a.work.add(i) = out;
-                    *a.events.add(i) |= ev;
-                    *a.flags.add(i) |= fl;
+                    if publishes {
+                        // The frame's row: the events and flags of every step since the last
+                        // frame, the signals of the last step, in world coordinates.
+                        let mut s = out;
+                        s.events = std::mem::take(&mut *a.events.add(i)) | ev;
+                        s.flags = std::mem::take(&mut *a.flags.add(i)) | fl;
+                        if sim.setup().mirrored {
+                            s.mirror();
+                        }
+                        *a.frame.add(i) = s;
+                    } else {
+                        *a.events.add(i) |= ev;
+                        *a.flags.add(i) |= fl;
+                    }
                 }
             }
         });
         self.tick += n;
-        if self.tick % self.publish_every == 0 {
-            for i in 0..self.frame.len() {
-                let mut s = self.work[i];
-                s.events = std::mem::take(&mut self.events[i]);
-                s.flags = std::mem::take(&mut self.flags[i]);
-                if self.sims[i].setup().mirrored {
-                    s.mirror();
-                }
-                self.frame[i] = s;
-            }
-            true
-        } else {
-            false
-        }
+        publishes
     }
 
     /// Applies a command at the current tick boundary (before the next step). Pause, resume and
