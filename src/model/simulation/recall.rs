@@ -120,6 +120,8 @@ struct Entry {
     clamp: Clamp,
     spec: ContactSpec,
     start: Unknowns,
+    /// [`load_of`] the start, computed once.
+    start_load: f64,
     /// Solved with the continuation's iterations: a success then holds for a full solve from
     /// the same start too, a failure only for another continuation.
     continued: bool,
@@ -156,10 +158,15 @@ pub struct Recall {
     last: Option<usize>,
 }
 
-/// How far apart two sets of unknowns are: relative to the load in m₀ and F (above
-/// [`LOAD_FLOOR`]), absolute in σ_c.
-fn distance(a: &Unknowns, b: &Unknowns) -> f64 {
-    let load = a.force[0].hypot(a.force[1]).max(a.m0.abs()).max(LOAD_FLOOR);
+/// The load of `a` that [`distance_with`] is relative to: |F| or |m₀|, at least [`LOAD_FLOOR`].
+fn load_of(a: &Unknowns) -> f64 {
+    a.force[0].hypot(a.force[1]).max(a.m0.abs()).max(LOAD_FLOOR)
+}
+
+/// How far apart two sets of unknowns are: relative to the load of `a` in m₀ and F
+/// ([`load_of`], which an entry keeps for its start), absolute in σ_c.
+#[inline]
+fn distance_with(a: &Unknowns, load: f64, b: &Unknowns) -> f64 {
     let dl = (a.m0 - b.m0)
         .abs()
         .max((a.force[0] - b.force[0]).abs())
@@ -398,7 +405,7 @@ impl Recall {
         continued: bool,
     ) -> Option<usize> {
         let answers = |e: &Entry| {
-            distance(&e.start, start) <= START_TOL
+            distance_with(&e.start, e.start_load, start) <= START_TOL
                 // A solve that converged within the continuation's iterations converges in a
                 // full one; one that failed in a full solve fails in a continuation.
                 && match e.sol {
@@ -439,6 +446,7 @@ impl Recall {
             clamp: *clamp,
             spec: *spec,
             start: *start,
+            start_load: load_of(start),
             continued,
             sol,
             touches: None,
@@ -647,7 +655,7 @@ mod tests {
         assert_eq!(r.counts(), (2, 2));
         let fresh = statics::solve_runtime(&near, &spec, start).unwrap();
         assert!(
-            distance(&fresh.x, &first.x) < 1e-10,
+            distance_with(&fresh.x, load_of(&fresh.x), &first.x) < 1e-10,
             "{:?} vs {:?}",
             fresh.x,
             first.x
