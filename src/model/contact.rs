@@ -411,14 +411,84 @@ impl RestPolyline {
         };
         let (s, c) = angle.sin_cos();
         let off = obstacle.offset(t);
-        Some(
-            self.points
-                .iter()
-                .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]])
-                .map(|p| wall_gap(sub(p, off), *point, *normal))
-                .fold(f64::INFINITY, f64::min),
-        )
+        #[cfg(target_arch = "x86_64")]
+        if crate::model::dynamics::cpu_has_avx() {
+            // SAFETY: the CPU runs AVX.
+            return Some(unsafe {
+                wall_distance_avx(&self.points, base, (s, c), off, *point, *normal)
+            });
+        }
+        Some(wall_distance_of(
+            &self.points,
+            base,
+            (s, c),
+            off,
+            *point,
+            *normal,
+        ))
     }
+}
+
+/// The least [`wall_gap`] of `points` placed at `base` turned by the angle of sine and cosine
+/// `sc` (the operations of [`RestPolyline::placed`]), `off` the wall's displacement.
+#[inline]
+fn wall_distance_of(points: &[V2], base: V2, (s, c): (f64, f64), off: V2, point: V2, n: V2) -> f64 {
+    points
+        .iter()
+        .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]])
+        .map(|p| wall_gap(sub(p, off), point, n))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// [`wall_distance_of`] four points at a time: each point's gap by the same operations in the
+/// same order (no fused multiply-add), so the same value; the least of them is the same
+/// whatever the order it is taken in (the gaps are finite, and a zero's sign counts nowhere).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn wall_distance_avx(
+    points: &[V2],
+    base: V2,
+    (s, c): (f64, f64),
+    off: V2,
+    point: V2,
+    n: V2,
+) -> f64 {
+    use std::arch::x86_64::*;
+    let quads = points.len() / 4;
+    let splat = |x: f64| _mm256_set1_pd(x);
+    let (b0, b1, vs, vc) = (splat(base[0]), splat(base[1]), splat(s), splat(c));
+    let (o0, o1, p0, p1, n0, n1) = (
+        splat(off[0]),
+        splat(off[1]),
+        splat(point[0]),
+        splat(point[1]),
+        splat(n[0]),
+        splat(n[1]),
+    );
+    let mut least = splat(f64::INFINITY);
+    for q in 0..quads {
+        // SAFETY: points 4q .. 4q + 3 exist; a V2 is two f64 side by side.
+        let at = points.as_ptr().add(4 * q).cast::<f64>();
+        let (a, b) = (_mm256_loadu_pd(at), _mm256_loadu_pd(at.add(4)));
+        // x and y of the four points (in the order 0, 2, 1, 3).
+        let (x, y) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+        let wx = _mm256_sub_pd(
+            _mm256_add_pd(b0, _mm256_mul_pd(vc, x)),
+            _mm256_mul_pd(vs, y),
+        );
+        let wy = _mm256_add_pd(
+            _mm256_add_pd(b1, _mm256_mul_pd(vs, x)),
+            _mm256_mul_pd(vc, y),
+        );
+        let dx = _mm256_sub_pd(_mm256_sub_pd(wx, o0), p0);
+        let dy = _mm256_sub_pd(_mm256_sub_pd(wy, o1), p1);
+        let gap = _mm256_add_pd(_mm256_mul_pd(dx, n0), _mm256_mul_pd(dy, n1));
+        least = _mm256_min_pd(least, gap);
+    }
+    let mut lanes = [0.0; 4];
+    _mm256_storeu_pd(lanes.as_mut_ptr(), least);
+    let rest = wall_distance_of(&points[4 * quads..], base, (s, c), off, point, n);
+    lanes.iter().fold(rest, |m, &g| m.min(g))
 }
 
 /// Signed distance of `q` (in the wall's own frame, its motion taken out) to the wall through
@@ -731,6 +801,33 @@ mod tests {
         }
         let pole = Obstacle::circle([0.0, 0.02], 5e-4, 0.3).unwrap();
         assert_eq!(rest.wall_distance([0.0, 0.0], 0.0, &pole, 0.0), None);
+    }
+
+    /// The four-at-a-time wall distance is the point-by-point one to the bit, for every count
+    /// of points (whole quads and the rest), angles and walls either side.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_points_at_a_time_give_the_same_bits() {
+        if !crate::model::dynamics::cpu_has_avx() {
+            return;
+        }
+        for segments in [2, 3, 4, 6, 7, 96] {
+            let rest = RestPolyline::new(41.0, 0.027, segments);
+            for angle in [-2.1, -0.7, 0.0, 0.2, 1.1, 3.0] {
+                let sc = f64::sin_cos(angle);
+                for (point, n) in [([0.01, 0.0], [-1.0, 0.0]), ([0.0, -0.02], [0.6, 0.8])] {
+                    let (base, off) = ([1.3e-3, -4e-4], [2e-5, -7e-6]);
+                    let one = wall_distance_of(&rest.points, base, sc, off, point, n);
+                    // SAFETY: the CPU runs AVX.
+                    let four = unsafe { wall_distance_avx(&rest.points, base, sc, off, point, n) };
+                    assert_eq!(
+                        one.to_bits(),
+                        four.to_bits(),
+                        "{segments} segments, {angle} rad"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
