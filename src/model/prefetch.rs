@@ -5,8 +5,8 @@
 /// Bytes per cache line.
 const LINE: usize = 64;
 
-/// Asks for every cache line of `*value` (a value or a slice) to be brought into the caches (no effect where the
-/// target has no prefetch instruction).
+/// Asks for every cache line of `*value` (a value or a slice) to be brought into the caches
+/// (no effect where the target has no prefetch instruction).
 #[inline(always)]
 pub fn prefetch<T: ?Sized>(value: &T) {
     #[cfg(target_arch = "x86_64")]
@@ -14,14 +14,18 @@ pub fn prefetch<T: ?Sized>(value: &T) {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
         let start = (value as *const T).cast::<i8>();
         let size = std::mem::size_of_val(value);
-        // From the line that holds the first byte to the one that holds the last.
-        let lead = start as usize % LINE;
-        let mut off = 0;
-        while size > 0 && off < lead + size {
+        // From the line that holds the first byte, as many lines as the value can straddle
+        // (for a sized value a constant count: the loop unrolls).
+        let first = start.wrapping_sub(start as usize % LINE);
+        let lines = if size == 0 {
+            0
+        } else {
+            size.div_ceil(LINE) + 1
+        };
+        for k in 0..lines {
             // SAFETY: a prefetch never faults and reads nothing the program sees (the address
-            // is only a hint, and `wrapping_sub` keeps its computation defined).
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_sub(lead).wrapping_add(off)) };
-            off += LINE;
+            // is only a hint, and `wrapping_add` keeps its computation defined).
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(first.wrapping_add(k * LINE)) };
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -119,6 +119,10 @@ pub struct Tick {
     drive_end: DriveState,
     /// No drive kink inside the step (the common case: every whisker can take it whole).
     smooth: bool,
+    /// The physics step of the scene's drive grid [s], and [`Tick::is_whole`] for it,
+    /// evaluated once for the whole array.
+    grid_dt: f64,
+    whole_on_grid: bool,
 }
 
 impl Tick {
@@ -136,13 +140,32 @@ impl Tick {
             Some(p) if p.t1 == t0 => p.drive_end,
             _ => scene.drive_state(t0),
         };
+        let grid_dt = scene.drive_grid.dt();
         Self {
             t0,
             t1,
             drive_start,
             drive_end: scene.drive_state(t1),
             smooth,
+            grid_dt,
+            whole_on_grid: Self::whole_step_of(smooth, t0, t1, grid_dt),
         }
+    }
+
+    /// Whether the step is one whole physics step of `dt` [s] without a drive kink: what a
+    /// whisker must know of it to take it whole (t1 − t0 differs from dt by rounding, ~1e-16·t).
+    #[inline]
+    pub fn is_whole(&self, dt: f64) -> bool {
+        if dt == self.grid_dt {
+            self.whole_on_grid
+        } else {
+            Self::whole_step_of(self.smooth, self.t0, self.t1, dt)
+        }
+    }
+
+    #[inline(always)]
+    fn whole_step_of(smooth: bool, t0: f64, t1: f64, dt: f64) -> bool {
+        smooth && (t1 - t0 - dt).abs() <= 1e-9 * dt
     }
 }
 
@@ -1259,9 +1282,7 @@ impl WhiskerSim {
         let dt = self.params.dt;
         let mut flags = 0;
         let mut done = 0;
-        let whole = |tick: &Tick| {
-            tick.smooth && clear_until > tick.t1 && (tick.t1 - tick.t0 - dt).abs() <= 1e-9 * dt
-        };
+        let whole = |tick: &Tick| tick.is_whole(dt) && clear_until > tick.t1;
         if turning_only && self.f_valid {
             // Free with the base at rest: the run's steps in one kernel, one θ̈ per step (what
             // the loop below does step by step; no drift, no second contact when free).

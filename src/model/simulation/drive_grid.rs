@@ -35,6 +35,11 @@ impl DriveGrid {
         }
     }
 
+    /// The physics step of the grid [s] (0 for a table made by `default`).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
     /// Evaluates `drive` at the ticks `from..=to` not evaluated yet (at most `SLOTS` of them:
     /// earlier ones are skipped). No allocation.
     pub fn cover(&mut self, drive: &Drive, from: u64, to: u64) {
