@@ -121,11 +121,13 @@ impl ModeTable {
         let nodes = cells + 1;
         let du = (u_hi - u_lo) / cells as f64;
         let mut data = Vec::with_capacity(nodes * n_modes);
-        let mut prev: Vec<f64> = Vec::new();
+        // κ of the last three nodes, the latest first.
+        let mut seen: [Vec<f64>; 3] = Default::default();
         for k in 0..nodes {
             let eps = inv_logit(u_lo + k as f64 * du).clamp(lo, hi);
-            let modes = continue_modes(condition, eps, n_modes, &prev)?;
-            prev = modes.iter().map(|m| m.kappa).collect();
+            let modes = continue_modes(condition, eps, n_modes, &seen)?;
+            seen.rotate_right(1);
+            seen[0] = modes.iter().map(|m| m.kappa).collect();
             let ell = 1.0 - eps;
             let carried = condition.carried();
             for m in &modes {
@@ -256,8 +258,9 @@ fn continue_modes(
     condition: TipCondition,
     eps: f64,
     n: usize,
-    prev: &[f64],
+    seen: &[Vec<f64>; 3],
 ) -> Result<Vec<ExactMode>, ModeError> {
+    let prev = &seen[0];
     if prev.len() == n {
         let x: Vec<f64> = prev.iter().map(|k| k.sqrt()).collect();
         let mut edges = Vec::with_capacity(n + 1);
@@ -270,12 +273,22 @@ fn continue_modes(
         );
         let mut out = Vec::with_capacity(n);
         for i in 0..n {
-            match ExactMode::in_bracket(
-                condition,
-                eps,
-                edges[i] * edges[i],
-                edges[i + 1] * edges[i + 1],
-            ) {
+            let (lo, hi) = (edges[i], edges[i + 1]);
+            // Nodes are uniform in the logit, where √κ is smooth: the parabola through the
+            // three previous nodes misses by a small part of the step between them. Brent
+            // from a bracket a twenty-fifth of that step wide around it needs fewer
+            // evaluations than from one between the neighbours' midpoints, the fallback.
+            let near = (seen[1].len() == n && seen[2].len() == n).then(|| {
+                let (x1, x2) = (seen[1][i].sqrt(), seen[2][i].sqrt());
+                let guess = 3.0 * x[i] - 3.0 * x1 + x2;
+                let w = 0.02 * (x[i] - x1).abs() + 1e-12 * x[i];
+                ((guess - w).max(lo), (guess + w).min(hi))
+            });
+            let found = near
+                .filter(|(a, b)| a < b)
+                .and_then(|(a, b)| ExactMode::in_bracket(condition, eps, a * a, b * b))
+                .or_else(|| ExactMode::in_bracket(condition, eps, lo * lo, hi * hi));
+            match found {
                 Some(m) => out.push(m),
                 None => break,
             }
