@@ -395,11 +395,7 @@ impl RestPolyline {
     pub fn placed(&self, base: V2, angle: f64, out: &mut Vec<V2>) {
         let (s, c) = angle.sin_cos();
         out.clear();
-        out.extend(
-            self.points
-                .iter()
-                .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]]),
-        );
+        out.extend(self.points.iter().map(|p| placed_point(*p, base, (s, c))));
     }
 
     /// [`Probe::distance`] of `obstacle` from this shape placed at `base`, `angle`, if it is a
@@ -429,20 +425,26 @@ impl RestPolyline {
     }
 }
 
+/// `p` (whisker frame) placed at `base`, turned by the angle of sine and cosine `(s, c)`.
+#[inline(always)]
+fn placed_point(p: V2, base: V2, (s, c): (f64, f64)) -> V2 {
+    [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]]
+}
+
 /// The least [`wall_gap`] of `points` placed at `base` turned by the angle of sine and cosine
-/// `sc` (the operations of [`RestPolyline::placed`]), `off` the wall's displacement.
+/// `sc` ([`placed_point`], as [`RestPolyline::placed`] does), `off` the wall's displacement.
 #[inline]
-fn wall_distance_of(points: &[V2], base: V2, (s, c): (f64, f64), off: V2, point: V2, n: V2) -> f64 {
+fn wall_distance_of(points: &[V2], base: V2, sc: (f64, f64), off: V2, point: V2, n: V2) -> f64 {
     points
         .iter()
-        .map(|p| [base[0] + c * p[0] - s * p[1], base[1] + s * p[0] + c * p[1]])
-        .map(|p| wall_gap(sub(p, off), point, n))
+        .map(|p| wall_gap(sub(placed_point(*p, base, sc), off), point, n))
         .fold(f64::INFINITY, f64::min)
 }
 
 /// [`wall_distance_of`] four points at a time: each point's gap by the same operations in the
-/// same order (no fused multiply-add), so the same value; the least of them is the same
-/// whatever the order it is taken in (the gaps are finite, and a zero's sign counts nowhere).
+/// same order as [`placed_point`] and [`wall_gap`] (no fused multiply-add), so the same value;
+/// the least of them is the same whatever the order it is taken in (the gaps are finite, and a
+/// zero's sign counts nowhere).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn wall_distance_avx(

@@ -248,23 +248,9 @@ impl Propagator {
         rotation: &[f64],
         theta_dd: &[f64],
     ) {
-        let (n, rows) = (self.n, &self.rows);
-        flush_parts(&mut self.since_flush, theta_dd, |part, flush| {
-            for &a in part {
-                f0[..n].copy_from_slice(&f1[..n]);
-                step_turning_rows(
-                    rows,
-                    &mut state.q[..n],
-                    &mut state.qd[..n],
-                    &f0[..n],
-                    &mut f1[..n],
-                    &rotation[..n],
-                    a,
-                );
-            }
-            if flush {
-                flush_all(state);
-            }
+        let n = self.n;
+        self.run_any(state, f0, f1, theta_dd, |rows, q, qd, f0, f1, a| {
+            step_turning_rows(rows, q, qd, f0, f1, &rotation[..n], a)
         });
     }
 
@@ -308,23 +294,10 @@ impl Propagator {
         shapes: [&[f64]; 3],
         accel: &[[f64; 3]],
     ) {
-        let (n, rows) = (self.n, &self.rows);
-        flush_parts(&mut self.since_flush, accel, |part, flush| {
-            for &a in part {
-                f0[..n].copy_from_slice(&f1[..n]);
-                step_contact_rows(
-                    rows,
-                    &mut state.q[..n],
-                    &mut state.qd[..n],
-                    &f0[..n],
-                    &mut f1[..n],
-                    [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]],
-                    a,
-                );
-            }
-            if flush {
-                flush_all(state);
-            }
+        let n = self.n;
+        self.run_any(state, f0, f1, accel, |rows, q, qd, f0, f1, a| {
+            let shapes = [&shapes[0][..n], &shapes[1][..n], &shapes[2][..n]];
+            step_contact_rows(rows, q, qd, f0, f1, shapes, a)
         });
     }
 
@@ -362,12 +335,41 @@ impl Propagator {
             kernel(rows, q, qd, f0, f1, part);
             if flush {
                 // q and q̇ are the whole state.
-                for v in q.iter_mut().chain(qd.iter_mut()) {
-                    *v = propagator::flush_tiny(*v);
-                }
+                flush_values(q);
+                flush_values(qd);
             }
         });
         true
+    }
+
+    /// [`Self::run8`] for any number of modes: `step(rows, q, q̇, f0, f1, entry)` per step,
+    /// `f1` moved to `f0` before each (what the single steps do).
+    #[inline(always)]
+    fn run_any<T: Copy>(
+        &mut self,
+        state: &mut ModalState,
+        f0: &mut [f64],
+        f1: &mut [f64],
+        steps: &[T],
+        mut step: impl FnMut(&[f64], &mut [f64], &mut [f64], &[f64], &mut [f64], T),
+    ) {
+        let (n, rows) = (self.n, &self.rows);
+        flush_parts(&mut self.since_flush, steps, |part, flush| {
+            for &a in part {
+                f0[..n].copy_from_slice(&f1[..n]);
+                step(
+                    rows,
+                    &mut state.q[..n],
+                    &mut state.qd[..n],
+                    &f0[..n],
+                    &mut f1[..n],
+                    a,
+                );
+            }
+            if flush {
+                flush_all(state);
+            }
+        });
     }
 
     /// [`Self::step`] with the forcing at the step's end of a base at rest in contact computed
@@ -525,7 +527,14 @@ fn flush_parts<T>(since_flush: &mut u32, steps: &[T], mut take: impl FnMut(&[T],
 /// The flush of tiny amplitudes over the whole state.
 #[inline]
 fn flush_all(state: &mut ModalState) {
-    for v in state.q.iter_mut().chain(state.qd.iter_mut()) {
+    flush_values(&mut state.q);
+    flush_values(&mut state.qd);
+}
+
+/// The flush of tiny amplitudes over `values`.
+#[inline]
+fn flush_values(values: &mut [f64]) {
+    for v in values {
         *v = propagator::flush_tiny(*v);
     }
 }

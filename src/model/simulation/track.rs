@@ -171,8 +171,9 @@ fn dot4(w: &[f64; 4], x: [f64; 4]) -> f64 {
     w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3]
 }
 
-/// Values (the first [`NP`] quantities) and rates (the first [`NR`]) at `t` of the cubic Hermite
-/// polynomial through `p` and `a`, extrapolated beyond `a.t`: the predictor of the next knot. At `a.t + h`, with H = a.t + h − p.t, the value
+/// Values (the first [`NP`] quantities) and rates (the first [`NR`]) at `t` of the cubic
+/// Hermite polynomial through `p` and `a`, extrapolated beyond `a.t`: the predictor of the next
+/// knot. At `a.t + h`, with H = a.t + h − p.t, the value
 /// misses by q⁗·H²h²/24 — 16·(H/h)² times the largest interpolation error on `[a.t, a.t + h]`,
 /// q⁗·h⁴/384 — and the rate by q⁗·H·h·(H + h)/12.
 pub fn extrapolate_cubic(p: &PastKnot, a: &PastKnot, t: f64) -> ([f64; NP], [f64; NR]) {
