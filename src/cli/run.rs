@@ -179,11 +179,15 @@ fn summarize(r: &RunReport) -> Result<(), Failure> {
         r.wall_s,
         match &r.lateness {
             Some(h) if h.count() > 0 => format!(
-                "; lateness p50 {} µs, p99 {} µs, max {} µs, overruns {}",
+                "; lateness p50 {} µs, p99 {} µs, max {} µs, overruns {}{}",
                 h.quantile_ns(0.5) / 1000,
                 h.quantile_ns(0.99) / 1000,
                 h.max_ns() / 1000,
-                r.overruns
+                r.overruns,
+                match r.spin_margin {
+                    Some(m) => format!("; spin margin {} µs", m.as_micros()),
+                    None => String::new(),
+                }
             ),
             _ => String::new(),
         }

@@ -34,7 +34,7 @@ pub const KEYS: &[KeyDoc] = &[
     k("simulation.publish_rate_hz", "Hz", "1000", "rate of published frames; must divide physics_rate_hz"),
     k("simulation.modes", "—", "8", "vibration modes per whisker (1..=64)"),
     k("simulation.clock", "—", "\"realtime\"", "realtime (paced to the wall clock) | fast (as fast as possible) | lockstep (advances only on step commands)"),
-    k("simulation.realtime_wait", "—", "\"sleep\"", "how the realtime clock waits for each frame's deadline: sleep (until 200 µs before it, then spin; light on the CPU) | spin (all the way, holding one CPU busy: the lowest lateness on virtual machines and loaded hosts, where waking from sleep can take hundreds of µs)"),
+    k("simulation.realtime_wait", "—", "\"sleep\"", "how the realtime clock waits for each frame's deadline: sleep (until shortly before it, then spin; light on the CPU; how shortly follows how late this machine wakes from sleep, 20 µs to 2 ms) | spin (all the way, holding one CPU busy: the lowest lateness on virtual machines and loaded hosts, where waking from sleep can take hundreds of µs)"),
     k("simulation.duration_s", "s", "none", "simulated duration; absent = until stopped (SIGINT/SIGTERM)"),
     k("simulation.statics_interval_ticks", "ticks", "200", "largest spacing of quasi-static solves in contact (the spacing adapts below it), 1..=10000"),
     k("simulation.statics_tolerance", "—", "1e-6", "estimated largest error of the quasi-static interpolation between solves, relative to the base moment (absolute in ε), (0, 0.1]"),

@@ -62,6 +62,8 @@ pub struct RunReport {
     pub lateness: Option<LatenessHistogram>,
     /// Realtime: overruns.
     pub overruns: u64,
+    /// Realtime, sleeping: the spin margin at the end (how long before a deadline sleeps ended).
+    pub spin_margin: Option<Duration>,
     /// Per outlet: its report and the frames it lost.
     pub outlets: Vec<(OutletReport, u64)>,
     /// Commands: accepted into queues, rejected invalid, rejected by a full queue, applied,
@@ -454,9 +456,13 @@ impl Engine {
             })
             .collect();
         let c = self.inbox.counters();
-        let (lateness, overruns) = match self.pacer.take() {
-            Some(p) => (Some(p.lateness), p.overruns),
-            None => (None, 0),
+        let wait = self.wait;
+        let (lateness, overruns, spin_margin) = match self.pacer.take() {
+            Some(p) => {
+                let margin = (wait == RealtimeWait::Sleep).then(|| p.spin_margin());
+                (Some(p.lateness), p.overruns, margin)
+            }
+            None => (None, 0, None),
         };
         RunReport {
             ticks: self.stepper.tick(),
@@ -465,6 +471,7 @@ impl Engine {
             wall_s,
             lateness,
             overruns,
+            spin_margin,
             outlets,
             commands: [
                 c.accepted.load(Ordering::Relaxed),
