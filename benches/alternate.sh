@@ -8,8 +8,12 @@
 #       'wall/2_threads'. Each run is one criterion measurement; its middle estimate is used.
 #   bash benches/alternate.sh array_scene A B PAIRS SCENE SECONDS THREADS
 #       A, B: `array_scene` example executables (target/release/examples/array_scene).
+#   bash benches/alternate.sh realtime A B PAIRS SECONDS [RUN ARGS...]
+#       A, B: `whisker-emu` executables; each run is `whisker-emu run --duration SECONDS RUN
+#       ARGS` (the embedded default scene unless a CONFIG is given); its p99 lateness [µs].
+# Every figure is lower-is-better.
 set -euo pipefail
-mode="${1:?criterion | array_scene}"
+mode="${1:?criterion | array_scene | realtime}"
 a="${2:?binary A}"
 b="${3:?binary B}"
 pairs="${4:?pairs}"
@@ -24,8 +28,12 @@ one() {
         { "$1" "${@:2}" 2>/dev/null || true; } | grep -m1 'µs per ms' |
             sed 's/.*: \([0-9.]*\) µs per ms.*/\1/'
         ;;
+    realtime)
+        { "$1" run --duration "$2" "${@:3}" 2>&1 || true; } | grep -m1 -E '^(done|stopped):' |
+            sed -n 's/.*lateness p50 [0-9]* µs, p99 \([0-9]*\) µs.*/\1/p'
+        ;;
     *)
-        echo "unknown mode '$mode' (criterion | array_scene)" >&2
+        echo "unknown mode '$mode' (criterion | array_scene | realtime)" >&2
         exit 2
         ;;
     esac
@@ -52,8 +60,8 @@ python3 - "${ra[*]}" "${rb[*]}" <<'PY'
 import statistics, sys
 a = [float(x) for x in sys.argv[1].split()]
 b = [float(x) for x in sys.argv[2].split()]
-faster = sum(y < x for x, y in zip(a, b))
+lower = sum(y < x for x, y in zip(a, b))
 print(f"A median {statistics.median(a):.1f} ({min(a):.1f}-{max(a):.1f}), "
       f"B median {statistics.median(b):.1f} ({min(b):.1f}-{max(b):.1f}), "
-      f"B faster in {faster} of {len(a)}")
+      f"B lower in {lower} of {len(a)}")
 PY
