@@ -241,17 +241,32 @@ mod tests {
     /// above and from below, and within its bounds.
     #[test]
     fn the_margin_tracks_the_wake_up_delay_quantile() {
-        // Delays 1..=1000 µs in a scrambled order (k·389 mod 1000 visits every residue once).
-        let delays = |n: usize| (0..n).map(|k| ((k * 389) % 1000 + 1) as u64 * 1000);
+        // Delays uniform on [0, 1 ms) (xorshift64): the 99.5th percentile is 995 µs, the 99th
+        // 990 µs. The estimate jitters by about a step; its mean over the last half of the run
+        // sits on the quantile.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut delay = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            ((x >> 11) as f64 / (1u64 << 53) as f64 * 1e6) as u64
+        };
         for start_ns in [20_000.0, 2_000_000.0] {
             let mut w = WakeDelay {
                 estimate_ns: start_ns,
             };
-            for d in delays(400_000) {
-                w.add(d);
+            let (n, mut sum) = (600_000, 0.0);
+            for k in 0..n {
+                w.add(delay());
+                if k >= n / 2 {
+                    sum += w.margin().as_nanos() as f64;
+                }
             }
-            let m = w.margin().as_nanos() as f64;
-            assert!((m - 995_000.0).abs() < 25_000.0, "from {start_ns}: {m}");
+            let mean = sum / (n / 2) as f64;
+            assert!(
+                (mean - 995_000.0).abs() < 3_000.0,
+                "from {start_ns}: {mean}"
+            );
         }
         let mut w = WakeDelay::default();
         for _ in 0..100_000 {
