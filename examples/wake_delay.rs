@@ -14,9 +14,10 @@ fn main() {
     let periods: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10_000);
     let busy = Duration::from_micros(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(15));
     let period = Duration::from_millis(1);
-    for slack_ns in [None, Some(1)] {
-        if let Some(ns) = slack_ns {
-            set_timer_slack(ns);
+    for tightened in [false, true] {
+        if tightened {
+            // As the engine thread does.
+            whisker_emu::engine::clock::tighten_timer_slack();
         }
         let mut delays = Vec::with_capacity(periods);
         let mut deadline = Instant::now();
@@ -42,7 +43,7 @@ fn main() {
         };
         println!(
             "timer slack {}: {} sleeps, wake-up delay p50 {} µs, p90 {} µs, p99 {} µs, p99.5 {} µs, p99.9 {} µs, max {} µs",
-            slack_ns.map_or("default".to_string(), |ns| format!("{ns} ns")),
+            if tightened { "1 ns" } else { "default" },
             delays.len(),
             q(0.5),
             q(0.9),
@@ -52,15 +53,4 @@ fn main() {
             delays.last().map_or(0, |d| d.as_micros())
         );
     }
-}
-
-/// Sets this thread's timer slack [ns] (Linux; elsewhere nothing).
-fn set_timer_slack(ns: u64) {
-    #[cfg(target_os = "linux")]
-    // SAFETY: PR_SET_TIMERSLACK takes an integer and changes only this thread's slack.
-    unsafe {
-        libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0);
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = ns;
 }

@@ -129,7 +129,7 @@ impl WakeDelay {
 
 /// Sets the calling thread's timer slack to 1 ns, so that its sleeps end when asked rather than
 /// up to 50 µs later (the default slack of a normal thread). Best effort: elsewhere a no-op.
-fn tighten_timer_slack() {
+pub fn tighten_timer_slack() {
     #[cfg(target_os = "linux")]
     // SAFETY: PR_SET_TIMERSLACK takes an integer and changes only this thread's slack.
     unsafe {
