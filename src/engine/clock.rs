@@ -7,8 +7,8 @@
 //! the 99.5th percentile of how late sleeps wake ([`WakeDelay`]), so that about one frame in
 //! two hundred finds its sleep too long (leaving room in the p99 for frames late for other
 //! reasons: a batch that overran, a CPU taken away mid-spin), whether the host wakes us in
-//! 20 µs or in 500 — a noisier host is spun through for longer. The engine
-//! thread's timer slack is set to 1 ns (Linux rounds a normal thread's sleeps up by 50 µs).
+//! 20 µs or in 500 — a noisier host is spun through for longer. The engine thread's timer
+//! slack is set to 1 ns (Linux lets a normal thread's sleeps end up to 50 µs late).
 //! Lateness (publication − deadline) goes into a histogram with 1 µs bins; a batch whose
 //! computation ends after its deadline is an overrun. Nothing is absorbed silently: lateness is
 //! never re-based, except across a pause.
@@ -93,10 +93,10 @@ impl LatenessHistogram {
 }
 
 /// A running estimate of a high quantile of the wake-up delay (how much later than asked a
-/// frame's sleep returned; 0 for a frame that did not sleep), by stochastic approximation: each measurement moves the estimate up by
-/// `q·step` if it was larger, down by `(1 − q)·step` otherwise; the estimate settles where a
-/// fraction `1 − q` of the delays exceed it, and follows the host when its wake-ups slow down or
-/// speed up. Constant memory, no allocation.
+/// frame's sleep returned; 0 for a frame that did not sleep), by stochastic approximation: each
+/// measurement moves the estimate up by `q·step` if it was larger, down by `(1 − q)·step`
+/// otherwise; the estimate settles where a fraction `1 − q` of the delays exceed it, and follows
+/// the host when its wake-ups slow down or speed up. Constant memory, no allocation.
 #[derive(Debug, Clone, Copy)]
 pub struct WakeDelay {
     estimate_ns: f64,
