@@ -9,6 +9,8 @@
 
 use std::time::{Duration, Instant};
 
+use whisker_emu::engine::clock::LatenessHistogram;
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let periods: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10_000);
@@ -19,7 +21,8 @@ fn main() {
             // As the engine thread does.
             whisker_emu::engine::clock::tighten_timer_slack();
         }
-        let mut delays = Vec::with_capacity(periods);
+        // The engine's own histogram of lateness (1 µs bins; quantiles to a bin's upper edge).
+        let mut delays = LatenessHistogram::default();
         let mut deadline = Instant::now();
         for _ in 0..periods {
             let start = Instant::now();
@@ -30,27 +33,27 @@ fn main() {
             let now = Instant::now();
             if now < deadline {
                 std::thread::sleep(deadline - now);
-                delays.push(Instant::now().saturating_duration_since(deadline));
+                delays.add(
+                    Instant::now()
+                        .saturating_duration_since(deadline)
+                        .as_nanos() as u64,
+                );
             } else {
                 // Late already (a long stall): start again from now.
                 deadline = now;
             }
         }
-        delays.sort_unstable();
-        let q = |p: f64| {
-            let i = ((p * delays.len() as f64) as usize).min(delays.len().saturating_sub(1));
-            delays.get(i).map_or(0, |d| d.as_micros())
-        };
+        let q = |p: f64| delays.quantile_ns(p) / 1000;
         println!(
             "timer slack {}: {} sleeps, wake-up delay p50 {} µs, p90 {} µs, p99 {} µs, p99.5 {} µs, p99.9 {} µs, max {} µs",
             if tightened { "1 ns" } else { "default" },
-            delays.len(),
+            delays.count(),
             q(0.5),
             q(0.9),
             q(0.99),
             q(0.995),
             q(0.999),
-            delays.last().map_or(0, |d| d.as_micros())
+            delays.max_ns() / 1000
         );
     }
 }

@@ -213,9 +213,10 @@ impl Pacer {
         late
     }
 
-    /// The current spin margin (how long before a deadline a sleep ends).
-    pub fn spin_margin(&self) -> Duration {
-        self.wake.margin()
+    /// The current spin margin (how long before a deadline a sleep ends); none when spinning
+    /// all the way.
+    pub fn spin_margin(&self) -> Option<Duration> {
+        (self.wait == RealtimeWait::Sleep).then(|| self.wake.margin())
     }
 }
 

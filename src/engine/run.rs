@@ -456,12 +456,8 @@ impl Engine {
             })
             .collect();
         let c = self.inbox.counters();
-        let wait = self.wait;
-        let (lateness, overruns, spin_margin) = match self.pacer.take() {
-            Some(p) => {
-                let margin = (wait == RealtimeWait::Sleep).then(|| p.spin_margin());
-                (Some(p.lateness), p.overruns, margin)
-            }
+        let (spin_margin, overruns, lateness) = match self.pacer.take() {
+            Some(p) => (p.spin_margin(), p.overruns, Some(p.lateness)),
             None => (None, 0, None),
         };
         RunReport {
