@@ -13,6 +13,10 @@ use crate::model::drive::{BaseMotion, CommandedDrive, Drive, Trajectory};
 use crate::model::modes::MAX_MODES;
 use crate::model::simulation::{Scene, SimParams, WhiskerSetup};
 
+/// Longest simulated duration a scenario (or `run --duration`) may ask for [s] (~32 years:
+/// beyond it, leave the duration out and the run goes on until stopped).
+pub const MAX_DURATION_S: f64 = 1e9;
+
 /// A scenario ready to run.
 #[derive(Debug, Clone)]
 pub struct Built {
@@ -116,11 +120,14 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         ));
     }
     if let Some(d) = sim.duration_s {
-        if !(d.is_finite() && d > 0.0) {
+        if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
             return Err(invalid(
                 origin,
                 "simulation.duration_s",
-                format!("{d} must be a positive number of seconds"),
+                format!(
+                    "{d} must be a positive number of seconds, at most {MAX_DURATION_S:e} \
+                     (leave it out to run until stopped)"
+                ),
             ));
         }
     }

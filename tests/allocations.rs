@@ -59,7 +59,7 @@ fn the_steady_state_loop_does_not_allocate() {
     .unwrap();
     let bank = Stepper::mode_bank(&b).unwrap();
     let st = Stepper::with_lanes(&b, bank, 2).unwrap();
-    let mut e = Engine::new(st, b.clock, None, b.physics_rate_hz);
+    let mut e = Engine::new(st, b.clock, None);
     let dir = std::env::temp_dir().join(format!("whisker-emu-alloc-{}", std::process::id()));
     let info = RunInfo {
         whiskers: b.whiskers.iter().map(|w| w.name.clone()).collect(),

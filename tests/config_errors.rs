@@ -39,6 +39,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("too many modes", sim("modes = 65"), vec!["simulation.modes"]),
         ("negative duration", sim("duration_s = -1.0"), vec!["simulation.duration_s"]),
         ("nan duration", sim("duration_s = nan"), vec!["simulation.duration_s"]),
+        ("a duration no tick counter holds", sim("duration_s = 1e300"), vec!["simulation.duration_s", "at most"]),
         ("zero statics interval", sim("statics_interval_ticks = 0"), vec!["simulation.statics_interval_ticks"]),
         ("bad drift tolerance", sim("drift_tolerance = 0.9"), vec!["simulation.drift_tolerance"]),
         ("bad statics tolerance", sim("statics_tolerance = 0.0"), vec!["simulation.statics_tolerance"]),

@@ -62,7 +62,7 @@ fn scene(clock: &str, duration: f64) -> String {
 fn engine(b: &Built, lanes: usize) -> (Engine, Arc<Mutex<Vec<Frame>>>) {
     let bank = Stepper::mode_bank(b).unwrap();
     let st = Stepper::with_lanes(b, bank, lanes).unwrap();
-    let mut e = Engine::new(st, b.clock, b.duration_s, b.physics_rate_hz);
+    let mut e = Engine::new(st, b.clock, b.duration_s);
     let frames = Arc::new(Mutex::new(Vec::new()));
     e.add_outlet(Box::new(Collect(frames.clone())), 4096)
         .unwrap();
@@ -301,7 +301,8 @@ fn commands_applied_at_the_same_ticks_give_the_same_run() {
 
     // The same commands scheduled at their ticks on the fast clock: the same run, bit for bit.
     let (mut fast, ff) = engine(&built(&scene("fast", d)), 1);
-    fast.schedule(log.clone());
+    fast.schedule(log.clone())
+        .expect("the log's commands are valid");
     let r = fast.run();
     outlet_clean(&r);
     let fast_frames = ff.lock().unwrap();
@@ -351,4 +352,80 @@ fn floods_and_refusals_are_counted_and_never_stall_the_loop() {
     // At most 64 commands per batch: 1024 queued commands spread over ≥ 16 frames.
     let per_frame: Vec<usize> = f.iter().map(|f| f.commands.len()).collect();
     assert!(per_frame.iter().all(|&n| n <= 64), "{per_frame:?}");
+}
+
+#[test]
+fn a_stop_while_paused_still_records_the_commands() {
+    // Paused from tick 0, the loop never reaches a publish tick: the pause (and what follows
+    // it) must still reach the outlets when the run stops.
+    let (mut e, frames) = engine(&built(&scene("fast", 0.2)), 1);
+    let mut tx = e.command_sender();
+    tx.send(&CommandRequest::Pause).unwrap();
+    tx.send(&CommandRequest::Angle { angle_rad: 0.1 }).unwrap();
+    let stop = e.stop_flag();
+    let h = std::thread::spawn(move || e.run());
+    std::thread::sleep(Duration::from_millis(200));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let r = h.join().unwrap();
+    outlet_clean(&r);
+    assert!(r.stopped);
+    assert_eq!(r.ticks, 0, "paused from the start");
+    let f = frames.lock().unwrap();
+    let recorded: Vec<(u64, Command)> = f
+        .iter()
+        .flat_map(|f| f.commands.iter().map(|c| (c.tick, c.command)))
+        .collect();
+    assert_eq!(
+        recorded,
+        vec![(0, Command::Pause), (0, Command::Angle { angle_rad: 0.1 })]
+    );
+    assert!(
+        f.iter().all(|f| f.samples.is_empty()),
+        "no tick was published"
+    );
+}
+
+#[test]
+fn commands_built_outside_a_transport_are_checked_too() {
+    let (mut e, _) = engine(&built(&scene("fast", 0.01)), 1);
+    let mut tx = e.command_sender();
+    let nan = Command::Angle {
+        angle_rad: f64::NAN,
+    };
+    assert!(matches!(
+        tx.send_command(nan),
+        Err(CommandError::NotFinite { .. })
+    ));
+    let beyond = Command::Reset { whisker: Some(3) };
+    assert_eq!(
+        tx.send_command(beyond),
+        Err(CommandError::NoSuchWhisker { index: 3, count: 3 })
+    );
+    tx.send_command(Command::Reset { whisker: Some(2) })
+        .unwrap();
+    // A replayed record with a bad entry is refused whole, naming the entry.
+    let record = vec![
+        AppliedCommand {
+            tick: 20,
+            command: Command::Pause,
+            refused: None,
+        },
+        AppliedCommand {
+            tick: 40,
+            command: Command::Step { ticks: 0 },
+            refused: None,
+        },
+    ];
+    let err = e.schedule(record).unwrap_err();
+    assert_eq!((err.index, err.tick), (1, 40));
+    assert!(err.to_string().contains("step"), "{err}");
+    let r = e.run();
+    outlet_clean(&r);
+    assert_eq!(r.commands[1], 2, "invalid commands counted");
+    assert_eq!(
+        (r.commands[3], r.commands[4]),
+        (1, 0),
+        "the valid reset applied"
+    );
+    assert_eq!(r.ticks, 200, "nothing was scheduled: no pause");
 }

@@ -3,8 +3,11 @@
 
 use std::path::Path;
 
+use anyhow::anyhow;
+
 use super::Failure;
 use whisker_emu::config::{Scenario, DEFAULT_ORIGIN, DEFAULT_TOML};
+use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::scenario::{build, Built, Origin};
 
 /// A validated scenario.
@@ -47,5 +50,18 @@ pub fn load(config: Option<&Path>, sets: &[String]) -> Result<Loaded, Failure> {
         scenario,
         origin,
         toml,
+    })
+}
+
+/// The scenario's mode tables (the costly part of start-up) and its stepper, on
+/// `simulation.threads` lanes. Failures are runtime failures (exit 1).
+pub fn stepper_of(b: &Built) -> Result<Stepper, Failure> {
+    let bank = Stepper::mode_bank(b).map_err(Failure::runtime)?;
+    Stepper::with_lanes(b, bank, b.threads).map_err(|e| {
+        Failure::runtime(anyhow!(
+            "starting the physics threads (simulation.threads = {}): {e}; lower \
+             simulation.threads",
+            b.threads
+        ))
     })
 }

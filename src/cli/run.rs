@@ -10,13 +10,13 @@ use std::time::Instant;
 use anyhow::anyhow;
 use clap::Args;
 
-use super::load::load;
+use super::load::{load, stepper_of};
 use super::{status, Failure};
 use whisker_emu::config::{ClockKind, RealtimeWait};
 use whisker_emu::engine::run::{Engine, RunReport, DEFAULT_QUEUE_DEPTH};
-use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::outlets::csv::CsvOutlet;
 use whisker_emu::outlets::RunInfo;
+use whisker_emu::scenario::MAX_DURATION_S;
 
 /// Arguments of `run`.
 #[derive(Debug, Args)]
@@ -80,18 +80,18 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         )));
     }
     let duration = match args.duration {
-        Some(d) if !(d.is_finite() && d > 0.0) => {
+        Some(d) if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) => {
             return Err(Failure::bad_input(anyhow!(
-                "--duration {d} must be a positive number of seconds"
+                "--duration {d} must be a positive number of seconds, at most {MAX_DURATION_S:e} \
+                 (leave it out to run until stopped)"
             )))
         }
         Some(d) => Some(d),
         None => b.duration_s,
     };
-    let bank = Stepper::mode_bank(b).map_err(Failure::runtime)?;
-    let stepper = Stepper::with_lanes(b, bank, b.threads).map_err(Failure::runtime)?;
+    let stepper = stepper_of(b)?;
     let lanes = stepper.lanes();
-    let mut engine = Engine::new(stepper, b.clock, duration, b.physics_rate_hz)
+    let mut engine = Engine::new(stepper, b.clock, duration)
         .with_stop_flag(stop)
         .with_realtime_wait(b.realtime_wait);
     let info = RunInfo {
@@ -113,7 +113,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         let csv = CsvOutlet::create(&path, &info).map_err(Failure::bad_input)?;
         engine
             .add_outlet(Box::new(csv), DEFAULT_QUEUE_DEPTH)
-            .map_err(Failure::runtime)?;
+            .map_err(|e| Failure::runtime(anyhow!("starting the CSV outlet's thread: {e}")))?;
     }
     let mut unavailable = Vec::new();
     if outlets.iceoryx2.enabled {
@@ -168,6 +168,9 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     summarize(&report)
 }
 
+/// Diagnostics the summary lists one by one.
+const MAX_DIAGNOSTICS_SHOWN: usize = 20;
+
 /// Prints the run's summary; an outlet failure is a runtime failure.
 fn summarize(r: &RunReport) -> Result<(), Failure> {
     eprintln!(
@@ -198,13 +201,31 @@ fn summarize(r: &RunReport) -> Result<(), Failure> {
             "commands: {applied} applied, {refused} refused at their tick, {inv} invalid, {flood} dropped (queue full)"
         );
     }
-    let mut failed = None;
-    for (o, dropped) in &r.outlets {
+    for (name, d) in r.diagnostics.iter().take(MAX_DIAGNOSTICS_SHOWN) {
         eprintln!(
-            "  {}: {} frames written, {} dropped{}",
+            "warning: {name}, t = {:.6} s: {} (flagged solve_failed)",
+            d.t, d.error
+        );
+    }
+    if r.diagnostics.len() > MAX_DIAGNOSTICS_SHOWN {
+        eprintln!(
+            "warning: … and {} more (the first 16 per whisker are kept; the flags mark every one)",
+            r.diagnostics.len() - MAX_DIAGNOSTICS_SHOWN
+        );
+    }
+    let mut failed = None;
+    for (i, (o, dropped)) in r.outlets.iter().enumerate() {
+        let lost = r.commands_lost.get(i).copied().unwrap_or(0);
+        eprintln!(
+            "  {}: {} frames written, {} dropped{}{}",
             o.name,
             o.frames,
             dropped,
+            if lost > 0 {
+                format!(", {lost} commands not recorded (its queue stayed full)")
+            } else {
+                String::new()
+            },
             o.error
                 .as_ref()
                 .map_or(String::new(), |e| format!(", failed: {e}"))

@@ -7,11 +7,10 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Args;
 
-use super::load::load;
+use super::load::{load, stepper_of};
 use super::plot::{self, Recording};
 use super::Failure;
 use whisker_emu::engine::frame::Frame;
-use whisker_emu::engine::stepper::Stepper;
 use whisker_emu::outlets::csv::CsvOutlet;
 use whisker_emu::outlets::{Outlet, RunInfo};
 
@@ -40,14 +39,17 @@ pub struct SimulateArgs {
     pub sets: Vec<String>,
 }
 
+/// Longest duration `simulate` accepts [s].
+const MAX_SIMULATE_S: f64 = 1e6;
+
 /// Runs `simulate`.
 pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     let stop = super::stop_on_signals()?;
     let l = load(Some(&args.config), &args.sets)?;
     let built = &l.built;
-    let duration = match (args.duration, built.duration_s) {
-        (Some(d), _) => d,
-        (None, Some(d)) => d,
+    let (duration, source) = match (args.duration, built.duration_s) {
+        (Some(d), _) => (d, "--duration".to_string()),
+        (None, Some(d)) => (d, format!("simulation.duration_s in {}", l.origin.name)),
         (None, None) => {
             return Err(Failure::bad_input(anyhow!(
                 "no duration: pass --duration S or set simulation.duration_s in {}",
@@ -55,9 +57,10 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
             )))
         }
     };
-    if !(duration.is_finite() && duration > 0.0 && duration <= 1e6) {
+    if !(duration.is_finite() && duration > 0.0 && duration <= MAX_SIMULATE_S) {
         return Err(Failure::bad_input(anyhow!(
-            "--duration {duration} must be a positive number of seconds"
+            "{source} = {duration}: `simulate` takes a positive number of seconds, at most \
+             {MAX_SIMULATE_S:e} (its CSV has a row per whisker per frame)"
         )));
     }
     match args.out.extension().and_then(|e| e.to_str()) {
@@ -73,8 +76,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     if let Some(p) = &args.plot {
         plot::check_path(p).map_err(Failure::bad_input)?;
     }
-    let bank = Stepper::mode_bank(built).map_err(Failure::runtime)?;
-    let mut stepper = Stepper::with_lanes(built, bank, built.threads).map_err(Failure::runtime)?;
+    let mut stepper = stepper_of(built)?;
     let names: Vec<String> = built.whiskers.iter().map(|w| w.name.clone()).collect();
     let info = RunInfo {
         whiskers: names.clone(),

@@ -193,6 +193,14 @@ pub enum CommandError {
     /// No whisker has this name.
     #[error("reset: no whisker is named `{0}`")]
     UnknownWhisker(String),
+    /// A whisker index beyond the array.
+    #[error("reset: there is no whisker {index} (the array has {count}, numbered from 0)")]
+    NoSuchWhisker {
+        /// Index asked for.
+        index: u32,
+        /// Whiskers in the array.
+        count: usize,
+    },
     /// The queue into the physics thread is full: the sender is faster than the commands are
     /// applied (at most 64 per batch of ticks).
     #[error("command queue full ({QUEUE_CAPACITY} pending): command dropped")]
@@ -209,6 +217,8 @@ pub enum Refusal {
     StepNotLockstep,
     /// Pause or resume under the lockstep clock (which only advances on steps anyway).
     PauseLockstep,
+    /// A reset of a whisker index beyond the array (a command that skipped validation).
+    NoSuchWhisker,
 }
 
 impl Refusal {
@@ -217,6 +227,7 @@ impl Refusal {
         match self {
             Self::StepNotLockstep => "step commands need the lockstep clock",
             Self::PauseLockstep => "pause and resume do not apply to the lockstep clock",
+            Self::NoSuchWhisker => "no whisker has this index",
         }
     }
 }
@@ -294,16 +305,59 @@ impl Validator {
         self.range
     }
 
-    /// Validates a request.
+    /// Validates a request: whisker names resolved, then [`Self::check_command`].
     pub fn check(&self, r: &CommandRequest) -> Result<Command, CommandError> {
-        Ok(match r {
+        let c = match r {
             CommandRequest::Whisk {
                 frequency_hz,
                 amplitude_rad,
+            } => Command::Whisk {
+                frequency_hz: *frequency_hz,
+                amplitude_rad: *amplitude_rad,
+            },
+            CommandRequest::Angle { angle_rad } => Command::Angle {
+                angle_rad: *angle_rad,
+            },
+            CommandRequest::Velocity { rate_rad_s } => Command::Velocity {
+                rate_rad_s: *rate_rad_s,
+            },
+            CommandRequest::Twist {
+                linear_m_s,
+                angular_rad_s,
+            } => Command::Twist {
+                linear_m_s: *linear_m_s,
+                angular_rad_s: *angular_rad_s,
+            },
+            CommandRequest::Pause => Command::Pause,
+            CommandRequest::Resume => Command::Resume,
+            CommandRequest::Step { ticks } => Command::Step { ticks: *ticks },
+            CommandRequest::Reset { whisker } => Command::Reset {
+                whisker: match whisker {
+                    None => None,
+                    Some(name) => Some(
+                        self.names
+                            .iter()
+                            .position(|n| n == name)
+                            .ok_or_else(|| CommandError::UnknownWhisker(name.clone()))?
+                            as u32,
+                    ),
+                },
+            },
+        };
+        self.check_command(&c)
+    }
+
+    /// Checks a command built elsewhere (a replayed record, a caller of the engine's API)
+    /// against the same limits as a request: finite values within range, an existing whisker.
+    pub fn check_command(&self, c: &Command) -> Result<Command, CommandError> {
+        Ok(match *c {
+            Command::Whisk {
+                frequency_hz,
+                amplitude_rad,
             } => {
-                let f = within("whisk", "frequency_hz", *frequency_hz, 0.0, MAX_WHISK_HZ)?;
+                let f = within("whisk", "frequency_hz", frequency_hz, 0.0, MAX_WHISK_HZ)?;
                 let half = 0.5 * (self.range.1 - self.range.0);
-                let a = within("whisk", "amplitude_rad", *amplitude_rad, 0.0, half)?;
+                let a = within("whisk", "amplitude_rad", amplitude_rad, 0.0, half)?;
                 let peak = a * 2.0 * std::f64::consts::PI * f;
                 if peak > self.max_rate {
                     return Err(CommandError::OutOfRange {
@@ -319,74 +373,62 @@ impl Validator {
                     amplitude_rad: a,
                 }
             }
-            CommandRequest::Angle { angle_rad } => Command::Angle {
-                angle_rad: within("angle", "angle_rad", *angle_rad, self.range.0, self.range.1)?,
+            Command::Angle { angle_rad } => Command::Angle {
+                angle_rad: within("angle", "angle_rad", angle_rad, self.range.0, self.range.1)?,
             },
-            CommandRequest::Velocity { rate_rad_s } => Command::Velocity {
+            Command::Velocity { rate_rad_s } => Command::Velocity {
                 rate_rad_s: within(
                     "velocity",
                     "rate_rad_s",
-                    *rate_rad_s,
+                    rate_rad_s,
                     -self.max_rate,
                     self.max_rate,
                 )?,
             },
-            CommandRequest::Twist {
+            Command::Twist {
                 linear_m_s,
                 angular_rad_s,
             } => {
-                let vx = within(
-                    "twist",
-                    "linear_m_s[0]",
-                    linear_m_s[0],
-                    -MAX_SPEED_M_S,
-                    MAX_SPEED_M_S,
-                )?;
-                let vy = within(
-                    "twist",
-                    "linear_m_s[1]",
-                    linear_m_s[1],
-                    -MAX_SPEED_M_S,
-                    MAX_SPEED_M_S,
-                )?;
-                let w = within(
-                    "twist",
-                    "angular_rad_s",
-                    *angular_rad_s,
-                    -MAX_TURN_RAD_S,
-                    MAX_TURN_RAD_S,
-                )?;
+                let speed = |field, v| within("twist", field, v, -MAX_SPEED_M_S, MAX_SPEED_M_S);
                 Command::Twist {
-                    linear_m_s: [vx, vy],
-                    angular_rad_s: w,
+                    linear_m_s: [
+                        speed("linear_m_s[0]", linear_m_s[0])?,
+                        speed("linear_m_s[1]", linear_m_s[1])?,
+                    ],
+                    angular_rad_s: within(
+                        "twist",
+                        "angular_rad_s",
+                        angular_rad_s,
+                        -MAX_TURN_RAD_S,
+                        MAX_TURN_RAD_S,
+                    )?,
                 }
             }
-            CommandRequest::Pause => Command::Pause,
-            CommandRequest::Resume => Command::Resume,
-            CommandRequest::Step { ticks } => {
-                if *ticks == 0 || *ticks > MAX_STEP_TICKS {
+            Command::Pause => Command::Pause,
+            Command::Resume => Command::Resume,
+            Command::Step { ticks } => {
+                if ticks == 0 || ticks > MAX_STEP_TICKS {
                     return Err(CommandError::OutOfRange {
                         command: "step",
                         field: "ticks",
-                        value: *ticks as f64,
+                        value: ticks as f64,
                         min: 1.0,
                         max: MAX_STEP_TICKS as f64,
                     });
                 }
-                Command::Step { ticks: *ticks }
+                Command::Step { ticks }
             }
-            CommandRequest::Reset { whisker } => Command::Reset {
-                whisker: match whisker {
-                    None => None,
-                    Some(name) => Some(
-                        self.names
-                            .iter()
-                            .position(|n| n == name)
-                            .ok_or_else(|| CommandError::UnknownWhisker(name.clone()))?
-                            as u32,
-                    ),
-                },
-            },
+            Command::Reset { whisker } => {
+                if let Some(i) = whisker {
+                    if i as usize >= self.names.len() {
+                        return Err(CommandError::NoSuchWhisker {
+                            index: i,
+                            count: self.names.len(),
+                        });
+                    }
+                }
+                Command::Reset { whisker }
+            }
         })
     }
 }
@@ -413,18 +455,21 @@ pub struct CommandSender {
 impl CommandSender {
     /// Validates and queues a request; the error says why it was rejected (and it is counted).
     pub fn send(&mut self, r: &CommandRequest) -> Result<(), CommandError> {
-        let c = match self.validator.check(r) {
-            Ok(c) => c,
-            Err(e) => {
-                self.counters.invalid.fetch_add(1, Ordering::Relaxed);
-                return Err(e);
-            }
-        };
-        self.send_valid(c)
+        let c = self.validator.check(r);
+        self.queue(c)
     }
 
-    /// Queues an already validated command (a replayed record).
-    pub fn send_valid(&mut self, c: Command) -> Result<(), CommandError> {
+    /// Queues a command built elsewhere (a replayed record), checked again as a request would
+    /// be ([`Validator::check_command`]).
+    pub fn send_command(&mut self, c: Command) -> Result<(), CommandError> {
+        let c = self.validator.check_command(&c);
+        self.queue(c)
+    }
+
+    fn queue(&mut self, checked: Result<Command, CommandError>) -> Result<(), CommandError> {
+        let c = checked.inspect_err(|_| {
+            self.counters.invalid.fetch_add(1, Ordering::Relaxed);
+        })?;
         if self.tx.is_abandoned() {
             return Err(CommandError::Closed);
         }
@@ -474,6 +519,11 @@ impl CommandInbox {
             validator: self.validator.clone(),
             counters: self.counters.clone(),
         }
+    }
+
+    /// The validator (names and limits).
+    pub fn validator(&self) -> &Validator {
+        &self.validator
     }
 
     /// The shared counters.

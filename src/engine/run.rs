@@ -11,11 +11,14 @@ use std::time::{Duration, Instant, SystemTime};
 
 use crate::config::{ClockKind, RealtimeWait};
 use crate::engine::clock::{LatenessHistogram, Pacer};
+use thiserror::Error;
+
 use crate::engine::command::{
-    AppliedCommand, Command, CommandInbox, CommandSender, Refusal, MAX_PER_BATCH,
+    AppliedCommand, Command, CommandError, CommandInbox, CommandSender, Refusal, MAX_PER_BATCH,
 };
 use crate::engine::frame::{self, FrameSender, MAX_COMMANDS_PER_FRAME};
 use crate::engine::stepper::Stepper;
+use crate::model::simulation::Diagnostic;
 use crate::outlets::{self, Outlet, OutletReport};
 
 /// Commands the run report keeps (the frames carry every one).
@@ -76,8 +79,26 @@ pub struct RunReport {
     pub command_log_overflow: u64,
     /// Per outlet, commands lost because its queue was full for too long.
     pub commands_lost: Vec<u64>,
+    /// The failures of the quasi-static model the whiskers reported (whisker name, what and
+    /// when; the first 16 per whisker — the samples' flags mark every one).
+    pub diagnostics: Vec<(String, Diagnostic)>,
     /// Whether the run ended on a stop request (SIGINT/SIGTERM or [`Engine::stop_flag`]).
     pub stopped: bool,
+}
+
+/// A command given to [`Engine::schedule`] that fails validation.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("scheduled command {index} (`{command}` at tick {tick}): {error}")]
+pub struct ScheduleError {
+    /// Its position in the list given.
+    pub index: usize,
+    /// The tick it was scheduled at.
+    pub tick: u64,
+    /// The command.
+    pub command: Command,
+    /// Why it is invalid.
+    #[source]
+    pub error: CommandError,
 }
 
 /// The engine: a stepper, its clock, its command inbox and its outlets.
@@ -109,19 +130,23 @@ pub struct Engine {
 
 impl Engine {
     /// An engine over `stepper`, with `clock`, stopping after `duration_s` of simulated time
-    /// (None: until stopped).
-    pub fn new(
-        stepper: Stepper,
-        clock: ClockKind,
-        duration_s: Option<f64>,
-        physics_rate_hz: u32,
-    ) -> Self {
+    /// (None: until stopped; a duration beyond what the tick counter holds runs until
+    /// stopped too).
+    pub fn new(stepper: Stepper, clock: ClockKind, duration_s: Option<f64>) -> Self {
         let inbox = CommandInbox::new(stepper.validator());
+        let physics_rate_hz = stepper.physics_rate_hz().max(1);
         // The run ends on a publish tick: the duration is rounded up to whole frames.
-        let every = stepper.publish_every();
+        let every = stepper.publish_every().max(1);
+        let end_tick = duration_s.map(|d| {
+            let ticks = (d.max(0.0) * physics_rate_hz as f64).round();
+            if ticks < (u64::MAX / 2) as f64 {
+                (ticks as u64).div_ceil(every) * every
+            } else {
+                u64::MAX
+            }
+        });
         Self {
-            end_tick: duration_s
-                .map(|d| ((d * physics_rate_hz as f64).round() as u64).div_ceil(every) * every),
+            end_tick,
             stepper,
             inbox,
             links: Vec::new(),
@@ -152,11 +177,22 @@ impl Engine {
     }
 
     /// Commands to apply at given ticks (a recorded run replayed), in tick order; each is
-    /// applied at the start of its tick, before any queued command.
-    pub fn schedule(&mut self, mut commands: Vec<AppliedCommand>) {
+    /// applied at the start of its tick, before any queued command. Each is checked as a
+    /// request would be; if one fails, none is scheduled.
+    pub fn schedule(&mut self, mut commands: Vec<AppliedCommand>) -> Result<(), ScheduleError> {
+        let v = self.inbox.validator();
+        for (index, c) in commands.iter_mut().enumerate() {
+            c.command = v.check_command(&c.command).map_err(|error| ScheduleError {
+                index,
+                tick: c.tick,
+                command: c.command,
+                error,
+            })?;
+        }
         commands.sort_by_key(|c| c.tick);
         self.schedule = commands;
         self.next_scheduled = 0;
+        Ok(())
     }
 
     /// Runs `outlet` on its own thread behind a queue of `depth` frames.
@@ -405,14 +441,17 @@ impl Engine {
             .duration_since(SystemTime::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64);
         let commands = &self.pending[..];
-        for (link, _) in &mut self.links {
+        let mut dropped = 0;
+        for (link, d) in &mut self.links {
             link.publish(commands, |f| {
                 f.tick = tick;
                 f.sim_time_ns = sim_ns;
                 f.wall_time_ns = wall_ns;
                 f.samples.clear();
             });
+            dropped += d.load(Ordering::Relaxed);
         }
+        self.live.dropped.store(dropped, Ordering::Relaxed);
         self.pending.clear();
     }
 
@@ -423,9 +462,26 @@ impl Engine {
         self.finish(stopped)
     }
 
-    /// Closes the outlets (they drain and finish) and reports.
+    /// The whiskers' diagnostics, taken.
+    fn diagnostics(&mut self) -> Vec<(String, Diagnostic)> {
+        let mut out = Vec::new();
+        let mut taken = Vec::new();
+        for sim in self.stepper.sims_mut() {
+            sim.take_diagnostics(&mut taken);
+            let name = &sim.setup().name;
+            out.extend(taken.drain(..).map(|d| (name.clone(), d)));
+        }
+        out
+    }
+
+    /// Closes the outlets (they drain and finish) and reports. Commands applied since the
+    /// last frame (a stop while paused, or between publish ticks) go out in a last frame
+    /// without samples first: the record has every one.
     pub fn finish(mut self, stopped: bool) -> RunReport {
         let wall_s = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        if !self.pending.is_empty() {
+            self.flush_commands();
+        }
         let drops: Vec<u64> = self
             .links
             .iter()
@@ -479,6 +535,7 @@ impl Engine {
             command_log: std::mem::take(&mut self.log),
             command_log_overflow: self.log_overflow,
             commands_lost: lost,
+            diagnostics: self.diagnostics(),
             stopped,
         }
     }

@@ -50,6 +50,7 @@ pub struct Stepper {
     mirror: Option<Scene>,
     tick: u64,
     dt: f64,
+    physics_rate_hz: u32,
     publish_every: u64,
     ticks: Vec<Tick>,
     work: Vec<WhiskerSample>,
@@ -103,6 +104,7 @@ impl Stepper {
             mirror,
             tick: 0,
             dt: built.params.dt,
+            physics_rate_hz: built.physics_rate_hz,
             publish_every: built.publish_every as u64,
             ticks: Vec::with_capacity(built.publish_every as usize),
             work: vec![WhiskerSample::default(); n],
@@ -272,11 +274,10 @@ impl Stepper {
                 self.notify(t, old_drive, &old_base);
             }
             Command::Reset { whisker } => match whisker {
-                Some(i) => {
-                    if let Some(s) = self.sims.get_mut(i as usize) {
-                        s.reset(t);
-                    }
-                }
+                Some(i) => match self.sims.get_mut(i as usize) {
+                    Some(s) => s.reset(t),
+                    None => return Err(Refusal::NoSuchWhisker),
+                },
                 None => {
                     for s in &mut self.sims {
                         s.reset(t);
@@ -343,6 +344,11 @@ impl Stepper {
     /// Physics steps done.
     pub fn tick(&self) -> u64 {
         self.tick
+    }
+
+    /// Physics steps per second [Hz].
+    pub fn physics_rate_hz(&self) -> u32 {
+        self.physics_rate_hz
     }
 
     /// Physics steps per published frame.
