@@ -92,6 +92,62 @@ fn sigint_stops_run_cleanly_with_exit_0() {
     stop_with("INT");
 }
 
+/// A stop that cannot finish (here the CSV outlet blocks opening a FIFO nobody reads): a
+/// second SIGTERM ends the process at once, exit status 1.
+#[test]
+fn a_second_signal_ends_a_stop_that_hangs() {
+    let dir = std::env::temp_dir().join(format!("whisker-emu-run-fifo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("frames.csv");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let mut child = bin()
+        .arg("run")
+        .arg("--set")
+        .arg("outlets.csv.enabled=true")
+        .arg("--set")
+        .arg(format!("outlets.csv.path={:?}", fifo.display().to_string()))
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let kill = |child: &std::process::Child| {
+        let ok = Command::new("kill")
+            .arg("-TERM")
+            .arg(child.id().to_string())
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok);
+    };
+    // Past start-up's signal handlers, blocked on the FIFO; the first signal only asks.
+    std::thread::sleep(Duration::from_millis(500));
+    kill(&child);
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the first signal waits for the outlet"
+    );
+    kill(&child);
+    let start = Instant::now();
+    let code = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s.code();
+        }
+        if start.elapsed() > Duration::from_secs(20) {
+            child.kill().ok();
+            child.wait().ok();
+            panic!("still running 20 s after the second SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(code, Some(1));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn run_refuses_lockstep_without_a_command_transport() {
     let out = bin()

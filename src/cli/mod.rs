@@ -48,8 +48,9 @@ impl Failure {
 }
 
 const AFTER_HELP: &str = "\
-Exit status: 0 success (also when stopped by SIGINT/SIGTERM); 1 runtime failure;
-2 bad input (configuration, arguments, files).
+Exit status: 0 success (also when stopped by SIGINT/SIGTERM); 1 runtime failure (also a
+second SIGINT/SIGTERM, which ends a stop that hangs at once); 2 bad input (configuration,
+arguments, files).
 Units are SI at every interface (κ in 1/m, time in s); see README.md.
 Logs: -v (info), -vv (debug), -vvv (trace), or RUST_LOG; -q for errors only.";
 
@@ -83,15 +84,20 @@ pub enum Command {
 }
 
 /// A flag that SIGINT and SIGTERM set, installed before any slow start-up work so that a stop
-/// requested early is not lost (the default action would kill the process mid-write).
+/// requested early is not lost (the default action would kill the process mid-write). A
+/// second signal while the first is being handled (outlets draining, a slow start-up) ends
+/// the process at once with exit status 1.
 pub fn stop_on_signals() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, Failure> {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone()).map_err(|e| {
-            Failure::runtime(anyhow::anyhow!(
-                "installing the handler of signal {sig}: {e}"
-            ))
-        })?;
+        // Registered first, so that it sees the flag as the previous signal left it.
+        signal_hook::flag::register_conditional_shutdown(sig, 1, stop.clone())
+            .and_then(|_| signal_hook::flag::register(sig, stop.clone()))
+            .map_err(|e| {
+                Failure::runtime(anyhow::anyhow!(
+                    "installing the handler of signal {sig}: {e}"
+                ))
+            })?;
     }
     Ok(stop)
 }

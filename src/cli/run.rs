@@ -24,7 +24,7 @@ use whisker_emu::scenario::MAX_DURATION_S;
 Without CONFIG the embedded default runs: the right rat array (27 whiskers, Belli et al. 2018)
 whisking at 8 Hz against a vertical pole and a wall, until stopped. It prints what it publishes
 and where it records, then a status line (on a terminal). Ctrl-C or SIGTERM stops it cleanly:
-outlets drain and close, exit status 0. Examples:
+outlets drain and close, exit status 0 (a second one ends it at once, exit status 1). Examples:
   whisker-emu run
   whisker-emu run config/pole.toml --set simulation.clock=\"fast\" --duration 2
   whisker-emu run --set outlets.csv.enabled=true --set outlets.csv.path=\"out/run.csv\"")]
