@@ -46,6 +46,20 @@ pub const MAX_CONE_ANGLE: f64 = 0.05;
 /// Largest accepted `s_tip = r_tip/b`: a whisker must taper.
 pub const MAX_TIP_RATIO: f64 = 0.9;
 
+/// Longest accepted whisker [m] (rat whiskers are 5–60 mm; robotic ones up to a few 100 mm).
+/// Far beyond it positions and forces overflow.
+pub const MAX_LENGTH_M: f64 = 1.0;
+
+/// Thinnest accepted base [m] (rat whiskers: 30–150 µm).
+pub const MIN_BASE_RADIUS_M: f64 = 1e-6;
+
+/// Accepted Young's moduli [Pa]. Outside the material range the modal frequencies (∝ √(E/ρ))
+/// leave what a double can step.
+pub const YOUNGS_MODULUS_RANGE_PA: (f64, f64) = (1e5, 1e13);
+
+/// Accepted densities [kg/m³].
+pub const DENSITY_RANGE_KG_M3: (f64, f64) = (10.0, 1e5);
+
 /// A validated whisker with its reduced quantities.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Whisker {
@@ -63,11 +77,31 @@ impl Whisker {
     /// an invalid one is reported by name.
     pub fn new(params: WhiskerParams) -> Result<Self, WhiskerError> {
         let p = params;
-        positive("length_m", p.length_m)?;
-        positive("base_radius_m", p.base_radius_m)?;
+        within(
+            "length_m",
+            p.length_m,
+            (0.0, MAX_LENGTH_M),
+            "must be > 0 and at most 1 m (1000 mm)",
+        )?;
+        within(
+            "base_radius_m",
+            p.base_radius_m,
+            (MIN_BASE_RADIUS_M, f64::INFINITY),
+            "must be at least 1 µm",
+        )?;
         positive("tip_radius_m", p.tip_radius_m)?;
-        positive("youngs_modulus_pa", p.youngs_modulus_pa)?;
-        positive("density_kg_m3", p.density_kg_m3)?;
+        within(
+            "youngs_modulus_pa",
+            p.youngs_modulus_pa,
+            YOUNGS_MODULUS_RANGE_PA,
+            "must be within 1e-4..=1e4 GPa (1e5..=1e13 Pa: rubber to beyond diamond)",
+        )?;
+        within(
+            "density_kg_m3",
+            p.density_kg_m3,
+            DENSITY_RANGE_KG_M3,
+            "must be within 10..=1e5 kg/m³ (foam to beyond osmium)",
+        )?;
         if !(p.damping_ratio.is_finite() && (0.0..1.0).contains(&p.damping_ratio)) {
             return Err(WhiskerError {
                 name: "damping_ratio",
@@ -170,6 +204,29 @@ impl Whisker {
     /// Frequency [Hz] of a reduced eigenvalue: `f_i = κ_i/(2πk)`.
     pub fn frequency_hz(&self, kappa: f64) -> f64 {
         kappa / (2.0 * std::f64::consts::PI * self.k_s)
+    }
+}
+
+/// `value` finite, above `range.0` (exclusive when it is 0) and at most `range.1`.
+fn within(
+    name: &'static str,
+    value: f64,
+    range: (f64, f64),
+    requirement: &'static str,
+) -> Result<(), WhiskerError> {
+    let above = if range.0 == 0.0 {
+        value > 0.0
+    } else {
+        value >= range.0
+    };
+    if value.is_finite() && above && value <= range.1 {
+        Ok(())
+    } else {
+        Err(WhiskerError {
+            name,
+            value,
+            requirement,
+        })
     }
 }
 
