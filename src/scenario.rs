@@ -64,6 +64,9 @@ impl Origin {
     }
 }
 
+/// Most `[[whiskers]]` entries a scenario may have.
+pub const MAX_WHISKERS: usize = 4096;
+
 /// Most equilibria a whisker may remember (`simulation.recall_equilibria`; ~0.7 kB each).
 const MAX_RECALL: usize = 16_384;
 
@@ -183,6 +186,17 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             origin,
             "whiskers",
             "the scenario has no whisker: add [[whiskers]] entries or an [array] preset",
+        ));
+    }
+    if scenario.whiskers.len() > MAX_WHISKERS {
+        return Err(invalid(
+            origin,
+            "whiskers",
+            format!(
+                "{} whiskers: at most {MAX_WHISKERS} (each takes 0.3–2 MB of tables and \
+                 remembered solves; a rat array has 27 a side)",
+                scenario.whiskers.len()
+            ),
         ));
     }
     let mut entries: Vec<Entry> = match &scenario.array {
