@@ -15,12 +15,12 @@ use crate::model::whisker::{Whisker, WhiskerError, WhiskerParams};
 #[derive(Debug, Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read configuration {path}: {source}")]
+    #[error("cannot read configuration {path}: {cause}")]
     Read {
         /// File.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (in the message, not a separate source: printed once).
+        cause: std::io::Error,
     },
     /// TOML syntax, a wrong type or an unknown key.
     #[error("{origin}:{line}:{column}: {key}{message}")]
@@ -700,9 +700,9 @@ impl Scenario {
 
     /// Reads and parses a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, &path.display().to_string())
     }

@@ -252,6 +252,10 @@ fn bad_input_exits_2_with_a_message_naming_the_problem() {
             vec!["no/such/file.toml", "--out", csv],
             &["no/such/file.toml"],
         ),
+        (
+            vec!["config/pole.toml", "--out", "/proc/no/such/dir/x.csv"],
+            &["/proc/no/such/dir", "os error"],
+        ),
     ];
     for (args, needles) in cases {
         let out = simulate(&args);
@@ -261,6 +265,8 @@ fn bad_input_exits_2_with_a_message_naming_the_problem() {
         for n in needles {
             assert!(err.contains(n), "{args:?}: {n:?} not in: {err}");
         }
+        // The cause is said once (not again as the error's source).
+        assert!(err.matches("os error").count() <= 1, "{args:?}: {err}");
     }
     std::fs::remove_dir_all(&d).ok();
 }

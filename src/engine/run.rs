@@ -96,8 +96,7 @@ pub struct ScheduleError {
     pub tick: u64,
     /// The command.
     pub command: Command,
-    /// Why it is invalid.
-    #[source]
+    /// Why it is invalid (in the message).
     pub error: CommandError,
 }
 

@@ -87,10 +87,10 @@ impl CsvOutlet {
     /// Creates both files (and their directory) and writes the headers.
     pub fn create(path: &Path, info: &RunInfo) -> Result<Self, OutletError> {
         let io = |context: String| {
-            move |source| OutletError::Io {
+            move |cause| OutletError::Io {
                 outlet: "csv".into(),
                 context,
-                source,
+                cause,
             }
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -119,7 +119,7 @@ impl CsvOutlet {
         })
     }
 
-    fn io_error(&self, source: io::Error) -> OutletError {
+    fn io_error(&self, cause: io::Error) -> OutletError {
         OutletError::Io {
             outlet: "csv".into(),
             context: format!(
@@ -127,7 +127,7 @@ impl CsvOutlet {
                 self.path.display(),
                 self.commands_path.display()
             ),
-            source,
+            cause,
         }
     }
 

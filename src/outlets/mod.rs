@@ -30,14 +30,14 @@ pub struct RunInfo {
 #[derive(Debug, Error)]
 pub enum OutletError {
     /// I/O on the outlet's file or socket.
-    #[error("{outlet}: {context}: {source}")]
+    #[error("{outlet}: {context}: {cause}")]
     Io {
         /// Outlet name.
         outlet: String,
         /// What it was doing.
         context: String,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (in the message, not a separate source: printed once).
+        cause: std::io::Error,
     },
     /// Anything else.
     #[error("{outlet}: {message}")]
