@@ -429,3 +429,42 @@ fn commands_built_outside_a_transport_are_checked_too() {
     );
     assert_eq!(r.ticks, 200, "nothing was scheduled: no pause");
 }
+
+/// An outlet whose finish takes a while, and says when it is done.
+struct SlowFinish(Arc<Mutex<(u64, bool)>>);
+
+impl Outlet for SlowFinish {
+    fn name(&self) -> &str {
+        "slow-finish"
+    }
+    fn describe(&self) -> String {
+        "counts frames; finishing takes 200 ms".into()
+    }
+    fn frame(&mut self, _: &Frame) -> Result<(), OutletError> {
+        self.0.lock().unwrap().0 += 1;
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), OutletError> {
+        std::thread::sleep(Duration::from_millis(200));
+        self.0.lock().unwrap().1 = true;
+        Ok(())
+    }
+}
+
+#[test]
+fn an_engine_dropped_without_finish_still_drains_its_outlets() {
+    // What unwinding from a panic in the physics does: the engine is dropped mid-run.
+    let b = built(&scene("fast", 1.0));
+    let st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
+    let mut e = Engine::new(st, b.clock, b.duration_s);
+    let seen = Arc::new(Mutex::new((0, false)));
+    e.add_outlet(Box::new(SlowFinish(seen.clone())), 4096)
+        .unwrap();
+    assert!(!e.run_until(Some(200)));
+    drop(e);
+    assert_eq!(
+        *seen.lock().unwrap(),
+        (10, true),
+        "every frame, then finished"
+    );
+}

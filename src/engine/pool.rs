@@ -5,7 +5,9 @@
 //! and then the others', `engine::claims`); a worker that a sleeping CPU wakes late no longer
 //! holds up the batch (the caller does the work and withdraws the offer). No allocation, no
 //! lock: a job is published through an epoch counter, idle workers spin briefly and then park,
-//! and each worker's offer is one atomic state.
+//! and each worker's offer is one atomic state. A panic in any lane's job (a bug) is re-raised
+//! on the caller once every lane has left the job, so that the caller's owners unwind (the
+//! engine then still drains its outlets).
 
 use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
@@ -29,6 +31,8 @@ struct Shared {
     /// Per worker (lane k at k − 1): [`IDLE`], [`OFFERED`] or [`RUNNING`].
     offers: Box<[AtomicU8]>,
     stop: AtomicBool,
+    /// A worker's job panicked (re-raised by `run` on the caller).
+    panicked: AtomicBool,
     /// The current job, valid while an offer is out (written before the offers).
     job: UnsafeCell<Option<*const Job>>,
 }
@@ -59,6 +63,7 @@ impl Pool {
             epoch: AtomicU64::new(0),
             offers: (1..lanes.max(1)).map(|_| AtomicU8::new(IDLE)).collect(),
             stop: AtomicBool::new(false),
+            panicked: AtomicBool::new(false),
             job: UnsafeCell::new(None),
         });
         // Built first, so that a failed spawn drops it and stops the workers already started.
@@ -86,9 +91,9 @@ impl Pool {
 
     /// Runs `job(0)` here and offers `job(k)` to the other lanes' workers; returns when each
     /// worker has returned from its call or had not started it when `job(0)` returned (the
-    /// offer is then withdrawn: that lane's call never happens). A panic in any lane's job
-    /// aborts the process (the physics state would be torn, and other lanes may still be using
-    /// the job's borrowed data).
+    /// offer is then withdrawn: that lane's call never happens). A panic in any lane's job is
+    /// re-raised here once no lane runs the job any more (none still uses its borrowed data);
+    /// what the job was updating is then torn, and the caller's owners are expected to unwind.
     pub fn run(&mut self, job: &(dyn Fn(usize) + Sync)) {
         if self.handles.is_empty() {
             job(0);
@@ -126,9 +131,11 @@ impl Pool {
                 }
             }
         }
-        if mine.is_err() {
-            eprintln!("whisker-emu: the physics thread panicked while stepping; aborting");
-            std::process::abort();
+        if let Err(payload) = mine {
+            std::panic::resume_unwind(payload);
+        }
+        if self.shared.panicked.swap(false, Ordering::Acquire) {
+            panic!("a physics worker panicked while stepping (its message is above)");
         }
     }
 }
@@ -180,8 +187,8 @@ fn worker(sh: &Shared, lane: usize) {
         let result =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| unsafe { (*job)(lane) }));
         if result.is_err() {
-            eprintln!("whisker-emu: a physics worker panicked; aborting");
-            std::process::abort();
+            // The panic hook has printed it; the caller re-raises it once this lane is idle.
+            sh.panicked.store(true, Ordering::Release);
         }
         offer.store(IDLE, Ordering::Release);
     }
@@ -223,6 +230,42 @@ mod tests {
         for r in &runs[1..] {
             assert!(r.load(Ordering::Relaxed) <= JOBS);
         }
+    }
+
+    /// A panic in a worker's job comes back on the caller (after every lane left the job), and
+    /// the pool goes on working.
+    #[test]
+    fn a_worker_panic_is_raised_on_the_caller() {
+        let mut pool = Pool::new(2).unwrap();
+        let mut raised = 0;
+        for _ in 0..200 {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.run(&|k| {
+                    if k == 1 {
+                        panic!("lane 1 fails");
+                    }
+                    // Long enough for the worker to take its offer.
+                    std::thread::sleep(Duration::from_millis(2));
+                })
+            }));
+            raised += usize::from(r.is_err());
+        }
+        // A worker that woke too late had its offer withdrawn (no call, no panic): most did not.
+        assert!(raised > 100, "{raised} of 200");
+        let ran = AtomicUsize::new(0);
+        pool.run(&|_| {
+            ran.fetch_add(1, Ordering::Relaxed);
+        });
+        assert!(ran.load(Ordering::Relaxed) >= 1);
+        // And a panic on the caller's own lane comes back as itself.
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.run(&|k| {
+                if k == 0 {
+                    std::panic::panic_any(7u32);
+                }
+            })
+        }));
+        assert_eq!(r.unwrap_err().downcast_ref::<u32>(), Some(&7));
     }
 
     /// A pool of one lane runs every job on the caller.

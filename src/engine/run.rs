@@ -86,6 +86,24 @@ pub struct RunReport {
     pub stopped: bool,
 }
 
+/// An engine dropped without [`Engine::finish`] — unwinding from a panic in the physics (a
+/// bug), or a caller that stops early — still closes its outlets and waits for them to drain
+/// and finish: the recording so far is complete.
+impl Drop for Engine {
+    fn drop(&mut self) {
+        if self.handles.is_empty() {
+            return;
+        }
+        if !self.pending.is_empty() {
+            self.flush_commands();
+        }
+        self.links.clear();
+        for h in self.handles.drain(..) {
+            let _ = h.join();
+        }
+    }
+}
+
 /// A command given to [`Engine::schedule`] that fails validation.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("scheduled command {index} (`{command}` at tick {tick}): {error}")]
