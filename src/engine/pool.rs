@@ -131,10 +131,11 @@ impl Pool {
                 }
             }
         }
+        let worker_panicked = self.shared.panicked.swap(false, Ordering::Acquire);
         if let Err(payload) = mine {
             std::panic::resume_unwind(payload);
         }
-        if self.shared.panicked.swap(false, Ordering::Acquire) {
+        if worker_panicked {
             panic!("a physics worker panicked while stepping (its message is above)");
         }
     }
