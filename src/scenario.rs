@@ -64,7 +64,7 @@ impl Origin {
     }
 }
 
-/// Most `[[whiskers]]` entries a scenario may have.
+/// Most whiskers a scenario may have (a preset's and its `[[whiskers]]` entries together).
 pub const MAX_WHISKERS: usize = 4096;
 
 /// Most equilibria a whisker may remember (`simulation.recall_equilibria`; ~0.7 kB each).
@@ -188,17 +188,6 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
             "the scenario has no whisker: add [[whiskers]] entries or an [array] preset",
         ));
     }
-    if scenario.whiskers.len() > MAX_WHISKERS {
-        return Err(invalid(
-            origin,
-            "whiskers",
-            format!(
-                "{} whiskers: at most {MAX_WHISKERS} (each takes 0.3–2 MB of tables and \
-                 remembered solves; a rat array has 27 a side)",
-                scenario.whiskers.len()
-            ),
-        ));
-    }
     let mut entries: Vec<Entry> = match &scenario.array {
         Some(a) => preset_entries(origin, a)?,
         None => Vec::new(),
@@ -242,6 +231,18 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
                 config: w.clone(),
             }),
         }
+    }
+    if entries.len() > MAX_WHISKERS {
+        return Err(invalid(
+            origin,
+            "whiskers",
+            format!(
+                "{} whiskers (presets and [[whiskers]] entries together): at most \
+                 {MAX_WHISKERS} (each takes 0.3–2 MB of tables and remembered solves; a rat \
+                 array has 27 a side)",
+                entries.len()
+            ),
+        ));
     }
     let mut whiskers = Vec::new();
     for e in &entries {

@@ -123,8 +123,23 @@ fn a_second_signal_ends_a_stop_that_hangs() {
             .success();
         assert!(ok);
     };
-    // Past start-up's signal handlers, blocked on the FIFO; the first signal only asks.
-    std::thread::sleep(Duration::from_millis(500));
+    // Once its SIGTERM handler is installed (bit 15 of the caught-signals mask), the first
+    // signal only asks.
+    let start = Instant::now();
+    let status = format!("/proc/{}/status", child.id());
+    while !std::fs::read_to_string(&status).is_ok_and(|s| {
+        s.lines()
+            .find_map(|l| l.strip_prefix("SigCgt:"))
+            .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+            .is_some_and(|m| m & (1 << 14) != 0)
+    }) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no SIGTERM handler"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "exited early");
+        std::thread::sleep(Duration::from_millis(10));
+    }
     kill(&child);
     std::thread::sleep(Duration::from_millis(300));
     assert!(

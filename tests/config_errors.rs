@@ -50,6 +50,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("no whisker", "[simulation]\nmodes = 8\n".into(), vec!["whiskers", "[array]"]),
         ("empty whisker name", "[[whiskers]]\nname = \"\"\nlength_mm = 28.5\nbase_radius_um = 36.5\n".into(), vec!["whiskers[0].name"]),
         ("duplicate names", format!("{w}{w}"), vec!["whiskers[1].name", "C1"]),
+        ("a preset and entries beyond the limit together", format!("[array]\npreset = \"rat-both\"\n{}", (0..4043).map(|i| format!("[[whiskers]]\nname = \"W{i}\"\nlength_mm = 28.5\nbase_radius_um = 36.5\n")).collect::<String>()), vec!["4097 whiskers", "at most 4096"]),
         ("more whiskers than a scenario may have", (0..4097).map(|i| format!("[[whiskers]]\nname = \"W{i}\"\nlength_mm = 28.5\nbase_radius_um = 36.5\n")).collect(), vec!["4097 whiskers", "at most 4096"]),
         ("missing length", "[[whiskers]]\nname = \"X\"\nbase_radius_um = 36.5\n".into(), vec!["whiskers[0].length_mm", "required"]),
         ("missing base radius", "[[whiskers]]\nname = \"X\"\nlength_mm = 20\n".into(), vec!["whiskers[0].base_radius_um"]),

@@ -140,13 +140,22 @@ fn the_extremes_of_the_accepted_ranges_run() {
     let mut failures = Vec::new();
     for e in ["1e-4", "1e4"] {
         for rho in ["10.0", "1e5"] {
-            for (len, b) in [("1.0", "30.0"), ("1000.0", "2000.0")] {
+            for (len, b) in [
+                ("1.0", "1.0"),
+                ("1.0", "30.0"),
+                ("1000.0", "1.0"),
+                ("1000.0", "2000.0"),
+            ] {
                 for zeta in ["0.0", "0.999"] {
                     let sets = [
                         format!("whiskers[0].youngs_modulus_gpa={e}"),
                         format!("whiskers[0].density_kg_m3={rho}"),
                         format!("whiskers[0].length_mm={len}"),
                         format!("whiskers[0].base_radius_um={b}"),
+                        format!(
+                            "whiskers[0].tip_radius_um={}",
+                            0.05 * b.parse::<f64>().unwrap()
+                        ),
                         format!("whiskers[0].damping_ratio={zeta}"),
                     ];
                     let what = sets.join(" ");

@@ -2,6 +2,7 @@
 //! any number of threads gives the same bits, commands applied at the same ticks give the
 //! same run, and bad commands or floods are refused without disturbing the loop.
 
+use std::sync::atomic::Ordering::Relaxed;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -363,9 +364,15 @@ fn a_stop_while_paused_still_records_the_commands() {
     tx.send(&CommandRequest::Pause).unwrap();
     tx.send(&CommandRequest::Angle { angle_rad: 0.1 }).unwrap();
     let stop = e.stop_flag();
+    let live = e.live();
     let h = std::thread::spawn(move || e.run());
-    std::thread::sleep(Duration::from_millis(200));
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    // Once both are applied and the loop waits, paused.
+    let start = std::time::Instant::now();
+    while !(live.commands_applied.load(Relaxed) == 2 && live.idle.load(Relaxed)) {
+        assert!(start.elapsed() < Duration::from_secs(60), "never paused");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    stop.store(true, Relaxed);
     let r = h.join().unwrap();
     outlet_clean(&r);
     assert!(r.stopped);
@@ -467,4 +474,55 @@ fn an_engine_dropped_without_finish_still_drains_its_outlets() {
         (10, true),
         "every frame, then finished"
     );
+}
+
+/// An outlet slower than the fast clock: keeps the frames' commands, 3 ms per frame.
+struct Slow(Arc<Mutex<Vec<AppliedCommand>>>);
+
+impl Outlet for Slow {
+    fn name(&self) -> &str {
+        "slow"
+    }
+    fn describe(&self) -> String {
+        "keeps commands, 3 ms per frame".into()
+    }
+    fn frame(&mut self, frame: &Frame) -> Result<(), OutletError> {
+        std::thread::sleep(Duration::from_millis(3));
+        self.0.lock().unwrap().extend_from_slice(&frame.commands);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), OutletError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn commands_of_the_last_dropped_frames_still_reach_a_slow_outlet() {
+    // A queue of one frame behind an outlet that takes 3 ms each: at the fast clock nearly
+    // every frame is dropped, and the commands applied in the last batch ride in the carry-over
+    // when the run ends; closing the link must deliver them.
+    let b = built(&scene("fast", 0.05));
+    let st = Stepper::new(&b, Stepper::mode_bank(&b).unwrap());
+    let mut e = Engine::new(st, b.clock, b.duration_s);
+    let kept = Arc::new(Mutex::new(Vec::new()));
+    e.add_outlet(Box::new(Slow(kept.clone())), 1).unwrap();
+    let late: Vec<AppliedCommand> = (0..10)
+        .map(|i| AppliedCommand {
+            tick: 980,
+            command: Command::Angle {
+                angle_rad: 0.01 * i as f64,
+            },
+            refused: None,
+        })
+        .collect();
+    e.schedule(late.clone()).unwrap();
+    let r = e.run();
+    assert!(r.outlets[0].0.error.is_none());
+    assert!(
+        r.outlets[0].1 > 10,
+        "frames were dropped: {}",
+        r.outlets[0].1
+    );
+    assert_eq!(r.commands_lost, vec![0]);
+    assert_eq!(*kept.lock().unwrap(), late);
 }

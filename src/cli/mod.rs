@@ -50,7 +50,7 @@ impl Failure {
 const AFTER_HELP: &str = "\
 Exit status: 0 success (also when stopped by SIGINT/SIGTERM); 1 runtime failure (also a
 second SIGINT/SIGTERM, which ends a stop that hangs at once); 2 bad input (configuration,
-arguments, files); 101 a bug (a panic; the outlets drain and close first).
+arguments, files); 101 a bug in the physics (a panic; the outlets drain and close first).
 Units are SI at every interface (κ in 1/m, time in s); see README.md.
 Logs: -v (info), -vv (debug), -vvv (trace), or RUST_LOG; -q for errors only.";
 

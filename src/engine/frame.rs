@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::Thread;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crate::engine::command::AppliedCommand;
 use crate::model::simulation::WhiskerSample;
@@ -114,33 +114,57 @@ impl FrameSender {
     pub fn publish(&mut self, commands: &[AppliedCommand], fill: impl FnOnce(&mut Frame)) -> bool {
         let Ok(mut f) = self.empty.pop() else {
             self.dropped.fetch_add(1, Ordering::Relaxed);
-            let room = self.carry.capacity() - self.carry.len();
-            let keep = commands.len().min(room);
-            self.carry.extend_from_slice(&commands[..keep]);
-            self.commands_lost
-                .fetch_add((commands.len() - keep) as u64, Ordering::Relaxed);
+            self.carry_over(commands);
             return false;
         };
         fill(&mut f);
+        self.send(f, commands)
+    }
+
+    /// Closes the link: what the carry-over still holds goes out in frames that `fill` makes
+    /// (without samples) as the outlet frees them, for at most `wait`; whatever is left then
+    /// counts as lost. Counts no dropped frame.
+    pub fn close(mut self, wait: Duration, fill: impl Fn(&mut Frame)) {
+        let start = Instant::now();
+        while !self.carry.is_empty() {
+            match self.empty.pop() {
+                Ok(mut f) => {
+                    fill(&mut f);
+                    self.send(f, &[]);
+                }
+                Err(_) if start.elapsed() < wait => std::thread::sleep(Duration::from_millis(1)),
+                Err(_) => break,
+            }
+        }
+        self.commands_lost
+            .fetch_add(self.carry.len() as u64, Ordering::Relaxed);
+    }
+
+    /// Queues `f` with the carried commands first (as many as fit), then `commands`; what does
+    /// not fit waits in the carry-over.
+    fn send(&mut self, mut f: Frame, commands: &[AppliedCommand]) -> bool {
         f.commands.clear();
-        // Carried commands first (as many as fit), then this frame's; what does not fit waits.
         let room = f.commands.capacity();
         let from_carry = self.carry.len().min(room);
         f.commands.extend_from_slice(&self.carry[..from_carry]);
         self.carry.drain(..from_carry);
         let fit = commands.len().min(room - from_carry);
         f.commands.extend_from_slice(&commands[..fit]);
-        let rest = &commands[fit..];
-        let keep = rest.len().min(self.carry.capacity() - self.carry.len());
-        self.carry.extend_from_slice(&rest[..keep]);
-        self.commands_lost
-            .fetch_add((rest.len() - keep) as u64, Ordering::Relaxed);
+        self.carry_over(&commands[fit..]);
         // Cannot fail: frames circulate between the two rings of equal capacity.
         let ok = self.full.push(f).is_ok();
         if let Some(t) = &self.consumer {
             t.unpark();
         }
         ok
+    }
+
+    /// Keeps `commands` for a later frame, as many as the carry-over holds; counts the rest lost.
+    fn carry_over(&mut self, commands: &[AppliedCommand]) {
+        let keep = commands.len().min(self.carry.capacity() - self.carry.len());
+        self.carry.extend_from_slice(&commands[..keep]);
+        self.commands_lost
+            .fetch_add((commands.len() - keep) as u64, Ordering::Relaxed);
     }
 }
 

@@ -233,40 +233,63 @@ mod tests {
         }
     }
 
-    /// A panic in a worker's job comes back on the caller (after every lane left the job), and
-    /// the pool goes on working.
+    /// Waits (at most 10 s) until `flag` is set: lane 0 giving a worker time to take its offer.
+    fn wait_for(flag: &AtomicBool) {
+        let t = std::time::Instant::now();
+        while !flag.load(Ordering::Acquire) && t.elapsed() < Duration::from_secs(10) {
+            std::thread::yield_now();
+        }
+    }
+
+    /// A panic in a worker's job comes back on the caller (after every lane left the job),
+    /// every time and only then; the pool goes on working; when both lanes panic, the caller's
+    /// own panic comes back, and the worker's leaves nothing behind for the next job.
     #[test]
     fn a_worker_panic_is_raised_on_the_caller() {
         let mut pool = Pool::new(2).unwrap();
-        let mut raised = 0;
-        for _ in 0..200 {
+        let (mut started, mut raised) = (0, 0);
+        for _ in 0..20 {
+            let went = AtomicBool::new(false);
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 pool.run(&|k| {
                     if k == 1 {
+                        went.store(true, Ordering::Release);
                         panic!("lane 1 fails");
                     }
-                    // Long enough for the worker to take its offer.
-                    std::thread::sleep(Duration::from_millis(2));
+                    wait_for(&went);
                 })
             }));
+            started += usize::from(went.load(Ordering::Acquire));
             raised += usize::from(r.is_err());
         }
-        // A worker that woke too late had its offer withdrawn (no call, no panic): most did not.
-        assert!(raised > 100, "{raised} of 200");
-        let ran = AtomicUsize::new(0);
-        pool.run(&|_| {
-            ran.fetch_add(1, Ordering::Relaxed);
+        assert_eq!(raised, started);
+        assert!(started > 0);
+        let worker_ran = AtomicBool::new(false);
+        pool.run(&|k| {
+            if k == 1 {
+                worker_ran.store(true, Ordering::Release);
+            } else {
+                wait_for(&worker_ran);
+            }
         });
-        assert!(ran.load(Ordering::Relaxed) >= 1);
-        // And a panic on the caller's own lane comes back as itself.
+        assert!(
+            worker_ran.load(Ordering::Acquire),
+            "the worker still takes jobs"
+        );
+        let went = AtomicBool::new(false);
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             pool.run(&|k| {
-                if k == 0 {
-                    std::panic::panic_any(7u32);
+                if k == 1 {
+                    went.store(true, Ordering::Release);
+                    panic!("lane 1 fails too");
                 }
+                wait_for(&went);
+                std::panic::panic_any(7u32);
             })
         }));
         assert_eq!(r.unwrap_err().downcast_ref::<u32>(), Some(&7));
+        assert!(went.load(Ordering::Acquire));
+        pool.run(&|_| {}); // no stale worker panic raised here
     }
 
     /// A pool of one lane runs every job on the caller.

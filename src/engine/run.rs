@@ -24,6 +24,17 @@ use crate::outlets::{self, Outlet, OutletReport};
 /// Commands the run report keeps (the frames carry every one).
 pub const COMMAND_LOG_CAPACITY: usize = 65_536;
 
+/// How long closing a link waits for its outlet to take the commands carried over from dropped
+/// frames.
+const LINK_CLOSE_WAIT: Duration = Duration::from_secs(1);
+
+/// The wall clock [ns since the Unix epoch] (0 before it).
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// Frames each outlet's queue holds by default.
 pub const DEFAULT_QUEUE_DEPTH: usize = 256;
 
@@ -97,7 +108,7 @@ impl Drop for Engine {
         if !self.pending.is_empty() {
             self.flush_commands();
         }
-        self.links.clear();
+        self.close_links();
         for h in self.handles.drain(..) {
             let _ = h.join();
         }
@@ -146,18 +157,22 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// An engine over `stepper`, with `clock`, stopping after `duration_s` of simulated time
-    /// (None: until stopped; a duration beyond what the tick counter holds runs until
-    /// stopped too).
+    /// An engine over `stepper`, with `clock`, stopping after `duration_s` of simulated time,
+    /// rounded up to whole frames (None: until stopped; a duration beyond what the tick
+    /// counter holds runs until stopped too; one that is not positive, or NaN, runs no tick —
+    /// the configuration and the CLI refuse those).
     pub fn new(stepper: Stepper, clock: ClockKind, duration_s: Option<f64>) -> Self {
         let inbox = CommandInbox::new(stepper.validator());
         let physics_rate_hz = stepper.physics_rate_hz().max(1);
-        // The run ends on a publish tick: the duration is rounded up to whole frames.
         let every = stepper.publish_every().max(1);
         let end_tick = duration_s.map(|d| {
-            let ticks = (d.max(0.0) * physics_rate_hz as f64).round();
-            if ticks < (u64::MAX / 2) as f64 {
-                (ticks as u64).div_ceil(every) * every
+            // Rounded to the nearest tick (a duration given in decimal seconds is a hair off
+            // the tick grid), but a positive duration is at least one tick.
+            let ticks = (d * physics_rate_hz as f64).round();
+            if d.is_nan() || d <= 0.0 {
+                0
+            } else if ticks < (u64::MAX / 2) as f64 {
+                (ticks as u64).max(1).div_ceil(every) * every
             } else {
                 u64::MAX
             }
@@ -427,9 +442,7 @@ impl Engine {
             self.live.max_lateness_ns.fetch_max(late, Ordering::Relaxed);
             self.live.overruns.store(p.overruns, Ordering::Relaxed);
         }
-        let wall_ns = SystemTime::now()
-            .duration_since(SystemTime::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
+        let wall_ns = wall_ns();
         let samples = self.stepper.frame();
         let commands = &self.pending[..];
         let mut dropped = 0;
@@ -454,9 +467,7 @@ impl Engine {
     fn flush_commands(&mut self) {
         let tick = self.stepper.tick();
         let sim_ns = self.sim_ns(tick);
-        let wall_ns = SystemTime::now()
-            .duration_since(SystemTime::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
+        let wall_ns = wall_ns();
         let commands = &self.pending[..];
         let mut dropped = 0;
         for (link, d) in &mut self.links {
@@ -477,6 +488,23 @@ impl Engine {
     pub fn run(mut self) -> RunReport {
         let stopped = self.run_until(None);
         self.finish(stopped)
+    }
+
+    /// Closes every link, first sending the commands still carried over from dropped frames
+    /// (in frames without samples, at most [`LINK_CLOSE_WAIT`] per link; what is left counts
+    /// as lost).
+    fn close_links(&mut self) {
+        let tick = self.stepper.tick();
+        let sim_ns = self.sim_ns(tick);
+        let wall_ns = wall_ns();
+        for (link, _) in self.links.drain(..) {
+            link.close(LINK_CLOSE_WAIT, |f| {
+                f.tick = tick;
+                f.sim_time_ns = sim_ns;
+                f.wall_time_ns = wall_ns;
+                f.samples.clear();
+            });
+        }
     }
 
     /// The whiskers' diagnostics, taken.
@@ -504,12 +532,9 @@ impl Engine {
             .iter()
             .map(|(_, d)| d.load(Ordering::Relaxed))
             .collect();
-        let lost: Vec<u64> = self
-            .links
-            .iter()
-            .map(|(l, _)| l.commands_lost().load(Ordering::Relaxed))
-            .collect();
-        self.links.clear(); // closes the links: outlets drain and finish
+        let lost: Vec<Arc<AtomicU64>> = self.links.iter().map(|(l, _)| l.commands_lost()).collect();
+        self.close_links(); // outlets drain and finish
+        let lost: Vec<u64> = lost.iter().map(|l| l.load(Ordering::Relaxed)).collect();
         let names = std::mem::take(&mut self.names);
         let outlets = self
             .handles
