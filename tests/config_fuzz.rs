@@ -174,3 +174,45 @@ fn the_extremes_of_the_accepted_ranges_run() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+#[test]
+fn every_line_of_the_shipped_scenarios_can_be_missing() {
+    let mut panics = Vec::new();
+    let mut stepped = 0;
+    for (text, origin) in &scenarios() {
+        let lines: Vec<&str> = text.lines().collect();
+        for skip in 0..lines.len() {
+            if lines[skip].trim().is_empty() || lines[skip].trim_start().starts_with('#') {
+                continue;
+            }
+            let cut: String = lines
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| i != skip)
+                .map(|(_, l)| format!("{l}\n"))
+                .collect();
+            let what = format!("{} without line {}: {}", origin.name, skip + 1, lines[skip]);
+            let r = catch_unwind(AssertUnwindSafe(|| {
+                let Ok(s) = Scenario::from_toml(&cut, &origin.name) else {
+                    return false;
+                };
+                match build(&s, origin) {
+                    Ok(b) => {
+                        step(&b, &what);
+                        true
+                    }
+                    Err(e) => {
+                        assert!(!e.to_string().trim().is_empty(), "{what}");
+                        false
+                    }
+                }
+            }));
+            match r {
+                Err(_) => panics.push(what),
+                Ok(ran) => stepped += usize::from(ran),
+            }
+        }
+    }
+    assert!(panics.is_empty(), "{panics:#?}");
+    assert!(stepped > 20, "{stepped} scenarios stepped");
+}
