@@ -6,6 +6,9 @@
 use super::*;
 
 impl WhiskerSim {
+    /// A knot solved at `t` from `warm` (at most [`statics::MAX_ITERATIONS`] Newton
+    /// iterations) rather than continued along the track: a contact starting, a landing, a
+    /// follow-up contact at an event.
     pub(super) fn solve_knot(
         &self,
         scene: &Scene,
@@ -33,6 +36,10 @@ impl WhiskerSim {
         self.solve_knot_from(scene, obstacle, feature, spec_base, t, warm, true)
     }
 
+    /// The knot at `t` on `feature` of `obstacle`: the equilibrium (recalled, or solved from
+    /// `warm`) and its rates at the whisker's base state then, refused as the end of the branch
+    /// when it is not finite, moves too fast for a quasi-static description, deflects too far,
+    /// or puts the contact off a finite face.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn solve_knot_from(
         &self,
