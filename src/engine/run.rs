@@ -9,14 +9,14 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime};
 
-use crate::config::{ClockKind, RealtimeWait};
-use crate::engine::clock::{LatenessHistogram, Pacer};
 use thiserror::Error;
 
+use crate::config::{ClockKind, RealtimeWait};
+use crate::engine::clock::{LatenessHistogram, Pacer};
 use crate::engine::command::{
     AppliedCommand, Command, CommandError, CommandInbox, CommandSender, Refusal, MAX_PER_BATCH,
 };
-use crate::engine::frame::{self, FrameSender, MAX_COMMANDS_PER_FRAME};
+use crate::engine::frame::{self, Frame, FrameSender, MAX_COMMANDS_PER_FRAME};
 use crate::engine::stepper::Stepper;
 use crate::model::simulation::Diagnostic;
 use crate::outlets::{self, Outlet, OutletReport};
@@ -105,10 +105,7 @@ impl Drop for Engine {
         if self.handles.is_empty() {
             return;
         }
-        if !self.pending.is_empty() {
-            self.flush_commands();
-        }
-        self.close_links();
+        self.close_outlets();
         for h in self.handles.drain(..) {
             let _ = h.join();
         }
@@ -434,30 +431,14 @@ impl Engine {
     }
 
     fn publish(&mut self) {
-        let tick = self.stepper.tick();
-        let sim_ns = self.sim_ns(tick);
+        let sim_ns = self.sim_ns(self.stepper.tick());
         if let Some(p) = &mut self.pacer {
             let late = p.wait(sim_ns);
             self.live.last_lateness_ns.store(late, Ordering::Relaxed);
             self.live.max_lateness_ns.fetch_max(late, Ordering::Relaxed);
             self.live.overruns.store(p.overruns, Ordering::Relaxed);
         }
-        let wall_ns = wall_ns();
-        let samples = self.stepper.frame();
-        let commands = &self.pending[..];
-        let mut dropped = 0;
-        for (link, d) in &mut self.links {
-            link.publish(commands, |f| {
-                f.tick = tick;
-                f.sim_time_ns = sim_ns;
-                f.wall_time_ns = wall_ns;
-                f.samples.clear();
-                f.samples.extend_from_slice(samples);
-            });
-            dropped += d.load(Ordering::Relaxed);
-        }
-        self.live.dropped.store(dropped, Ordering::Relaxed);
-        self.pending.clear();
+        self.send_frame(true);
         self.frames += 1;
         self.live.frames.store(self.frames, Ordering::Relaxed);
     }
@@ -465,22 +446,37 @@ impl Engine {
     /// Publishes the pending commands in a frame without samples (the command log filled up
     /// between publish ticks, e.g. while the clock waits): nothing is held back or lost.
     fn flush_commands(&mut self) {
-        let tick = self.stepper.tick();
-        let sim_ns = self.sim_ns(tick);
-        let wall_ns = wall_ns();
+        self.send_frame(false);
+    }
+
+    /// Hands every link a frame of the current tick with the pending commands, and the samples
+    /// unless `samples` is false; updates the live drop count. No allocation.
+    fn send_frame(&mut self, samples: bool) {
+        let stamp = self.stamp();
+        let rows = if samples { self.stepper.frame() } else { &[] };
         let commands = &self.pending[..];
         let mut dropped = 0;
         for (link, d) in &mut self.links {
             link.publish(commands, |f| {
-                f.tick = tick;
-                f.sim_time_ns = sim_ns;
-                f.wall_time_ns = wall_ns;
+                stamp(f);
                 f.samples.clear();
+                f.samples.extend_from_slice(rows);
             });
             dropped += d.load(Ordering::Relaxed);
         }
         self.live.dropped.store(dropped, Ordering::Relaxed);
         self.pending.clear();
+    }
+
+    /// What fills a frame's header now: the tick, its simulated time and the wall clock.
+    fn stamp(&self) -> impl Fn(&mut Frame) {
+        let tick = self.stepper.tick();
+        let (sim_ns, wall_ns) = (self.sim_ns(tick), wall_ns());
+        move |f| {
+            f.tick = tick;
+            f.sim_time_ns = sim_ns;
+            f.wall_time_ns = wall_ns;
+        }
     }
 
     /// Runs to the end (duration or stop), then closes every outlet and waits for it to drain
@@ -490,18 +486,18 @@ impl Engine {
         self.finish(stopped)
     }
 
-    /// Closes every link, first sending the commands still carried over from dropped frames
-    /// (in frames without samples, at most [`LINK_CLOSE_WAIT`] per link; what is left counts
-    /// as lost).
-    fn close_links(&mut self) {
-        let tick = self.stepper.tick();
-        let sim_ns = self.sim_ns(tick);
-        let wall_ns = wall_ns();
+    /// Closes every link (its outlet then drains and finishes): first the commands applied
+    /// since the last frame go out, then those still carried over from dropped frames (in
+    /// frames without samples, at most [`LINK_CLOSE_WAIT`] per link; what is left counts as
+    /// lost).
+    fn close_outlets(&mut self) {
+        if !self.pending.is_empty() {
+            self.flush_commands();
+        }
+        let stamp = self.stamp();
         for (link, _) in self.links.drain(..) {
             link.close(LINK_CLOSE_WAIT, |f| {
-                f.tick = tick;
-                f.sim_time_ns = sim_ns;
-                f.wall_time_ns = wall_ns;
+                stamp(f);
                 f.samples.clear();
             });
         }
@@ -524,17 +520,16 @@ impl Engine {
     /// without samples first: the record has every one.
     pub fn finish(mut self, stopped: bool) -> RunReport {
         let wall_s = self.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
-        if !self.pending.is_empty() {
-            self.flush_commands();
-        }
-        let drops: Vec<u64> = self
+        let counters: Vec<_> = self
             .links
             .iter()
-            .map(|(_, d)| d.load(Ordering::Relaxed))
+            .map(|(l, d)| (d.clone(), l.commands_lost()))
             .collect();
-        let lost: Vec<Arc<AtomicU64>> = self.links.iter().map(|(l, _)| l.commands_lost()).collect();
-        self.close_links(); // outlets drain and finish
-        let lost: Vec<u64> = lost.iter().map(|l| l.load(Ordering::Relaxed)).collect();
+        self.close_outlets();
+        let (drops, lost): (Vec<u64>, Vec<u64>) = counters
+            .iter()
+            .map(|(d, l)| (d.load(Ordering::Relaxed), l.load(Ordering::Relaxed)))
+            .unzip();
         let names = std::mem::take(&mut self.names);
         let outlets = self
             .handles
