@@ -17,6 +17,19 @@ use crate::model::simulation::{Scene, SimParams, WhiskerSetup};
 /// beyond it, leave the duration out and the run goes on until stopped).
 pub const MAX_DURATION_S: f64 = 1e9;
 
+/// A simulated duration [s] as `simulation.duration_s` and `run --duration` accept it; the
+/// error says what is allowed.
+pub fn check_duration(d: f64) -> Result<f64, String> {
+    if d.is_finite() && d > 0.0 && d <= MAX_DURATION_S {
+        Ok(d)
+    } else {
+        Err(format!(
+            "{d} must be a positive number of seconds, at most {MAX_DURATION_S:e} (leave it \
+             out to run until stopped)"
+        ))
+    }
+}
+
 /// A scenario ready to run.
 #[derive(Debug, Clone)]
 pub struct Built {
@@ -123,16 +136,7 @@ pub fn build(scenario: &Scenario, origin: &Origin) -> Result<Built, ConfigError>
         ));
     }
     if let Some(d) = sim.duration_s {
-        if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
-            return Err(invalid(
-                origin,
-                "simulation.duration_s",
-                format!(
-                    "{d} must be a positive number of seconds, at most {MAX_DURATION_S:e} \
-                     (leave it out to run until stopped)"
-                ),
-            ));
-        }
+        check_duration(d).map_err(|m| invalid(origin, "simulation.duration_s", m))?;
     }
     if sim.statics_interval_ticks == 0 || sim.statics_interval_ticks > 10_000 {
         return Err(invalid(

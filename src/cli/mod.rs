@@ -102,6 +102,15 @@ pub fn stop_on_signals() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>
     Ok(stop)
 }
 
+/// Reports a failure of the quasi-static model that whisker `name` met (its samples carry the
+/// `solve_failed` flag).
+pub fn warn_diagnostic(name: &str, d: &whisker_emu::model::simulation::Diagnostic) {
+    eprintln!(
+        "warning: {name}, t = {:.6} s: {} (flagged solve_failed)",
+        d.t, d.error
+    );
+}
+
 /// Sets up `tracing` on stderr: `RUST_LOG` if set, else warn (-q: error, -v: info, -vv: debug).
 pub fn init_logs(verbose: u8, quiet: bool) {
     let default = match (quiet, verbose) {

@@ -16,7 +16,7 @@ use whisker_emu::config::{ClockKind, RealtimeWait};
 use whisker_emu::engine::run::{Engine, RunReport, DEFAULT_QUEUE_DEPTH};
 use whisker_emu::outlets::csv::CsvOutlet;
 use whisker_emu::outlets::RunInfo;
-use whisker_emu::scenario::MAX_DURATION_S;
+use whisker_emu::scenario::check_duration;
 
 /// Arguments of `run`.
 #[derive(Debug, Args)]
@@ -80,13 +80,9 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         )));
     }
     let duration = match args.duration {
-        Some(d) if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) => {
-            return Err(Failure::bad_input(anyhow!(
-                "--duration {d} must be a positive number of seconds, at most {MAX_DURATION_S:e} \
-                 (leave it out to run until stopped)"
-            )))
+        Some(d) => {
+            Some(check_duration(d).map_err(|m| Failure::bad_input(anyhow!("--duration {m}")))?)
         }
-        Some(d) => Some(d),
         None => b.duration_s,
     };
     let stepper = stepper_of(b)?;
@@ -202,10 +198,7 @@ fn summarize(r: &RunReport) -> Result<(), Failure> {
         );
     }
     for (name, d) in r.diagnostics.iter().take(MAX_DIAGNOSTICS_SHOWN) {
-        eprintln!(
-            "warning: {name}, t = {:.6} s: {} (flagged solve_failed)",
-            d.t, d.error
-        );
+        super::warn_diagnostic(name, d);
     }
     if r.diagnostics.len() > MAX_DIAGNOSTICS_SHOWN {
         eprintln!(

@@ -134,12 +134,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     for sim in stepper.sims_mut() {
         sim.take_diagnostics(&mut diagnostics);
         for d in diagnostics.drain(..) {
-            eprintln!(
-                "warning: {}, t = {:.6} s: {} (flagged solve_failed)",
-                sim.setup().name,
-                d.t,
-                d.error
-            );
+            super::warn_diagnostic(&sim.setup().name, &d);
         }
     }
     if let (Some(path), Some(rec)) = (&args.plot, recording) {

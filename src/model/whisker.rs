@@ -77,11 +77,12 @@ impl Whisker {
     /// an invalid one is reported by name.
     pub fn new(params: WhiskerParams) -> Result<Self, WhiskerError> {
         let p = params;
+        positive("length_m", p.length_m)?;
         within(
             "length_m",
             p.length_m,
             (0.0, MAX_LENGTH_M),
-            "must be > 0 and at most 1 m (1000 mm)",
+            "must be at most 1 m (1000 mm)",
         )?;
         within(
             "base_radius_m",
@@ -207,19 +208,14 @@ impl Whisker {
     }
 }
 
-/// `value` finite, above `range.0` (exclusive when it is 0) and at most `range.1`.
+/// `value` finite and within `range` (bounds included).
 fn within(
     name: &'static str,
     value: f64,
     range: (f64, f64),
     requirement: &'static str,
 ) -> Result<(), WhiskerError> {
-    let above = if range.0 == 0.0 {
-        value > 0.0
-    } else {
-        value >= range.0
-    };
-    if value.is_finite() && above && value <= range.1 {
+    if value.is_finite() && (range.0..=range.1).contains(&value) {
         Ok(())
     } else {
         Err(WhiskerError {
